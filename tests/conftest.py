@@ -1,0 +1,19 @@
+"""Shared pytest fixtures: every Warp test runs on the CPU device and, when a GPU is present, on CUDA."""
+
+import os
+
+os.environ.setdefault("WARP_CACHE_PATH", os.path.join(os.path.expanduser("~"), ".cache", "xp_engine_warp"))
+
+import pytest
+import warp as wp
+
+wp.config.quiet = True
+wp.init()
+
+DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
+
+
+@pytest.fixture(params=DEVICES)
+def device(request) -> str:
+    """Warp device name: 'cpu', and 'cuda:0' when a GPU exists (never preferred over the CPU)."""
+    return request.param

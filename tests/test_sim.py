@@ -1,0 +1,222 @@
+"""Physics core: the packaged A1, standing, masked resets, zero-copy views, torque limits, bad input."""
+
+import numpy as np
+import pytest
+import torch
+import warp as wp
+
+from xp_engine.sim import SimCfg
+from xp_engine.sim import kernels as K
+from xp_engine.sim.physics import PhysicsCore, resolve_device
+from xp_engine.sim.robot import a1_urdf_path
+from xp_engine.terrain.map import TerrainMap, flat_map
+
+# a1.md: trunk 4.713 + imu 0.001 + 4 legs x (hip 0.696 + shoulder 0.001 + thigh 1.013 + calf 0.166 + toe 0.06)
+A1_MASS_KG = 4.713 + 0.001 + 4 * (0.696 + 0.001 + 1.013 + 0.166 + 0.06)
+
+_CORES = {}
+
+
+def core_for(device, pd_mode="torque"):
+    """One 4-env core per (device, pd_mode), shared by the tests (building one takes seconds on the CPU)."""
+    key = (device, pd_mode)
+    if key not in _CORES:
+        _CORES[key] = PhysicsCore(SimCfg(num_envs=4, device=device, pd_mode=pd_mode))
+    core = _CORES[key]
+    core.reset_mask[:] = True
+    core.reset()
+    core.reset_mask[:] = False
+    core.joint_pos_target[:] = core.reset_joint_pos
+    return core
+
+
+def test_packaged_a1_mass_and_leg_geometry(device):
+    core = core_for(device)
+    assert core.num_joints == 12 and core.bodies_per_env == 13
+    assert abs(core.total_mass_kg - A1_MASS_KG) < 0.01 * A1_MASS_KG
+    # Straight leg (all joints 0): the foot is 0.2 + 0.2 m below the thigh joint, which sits at hip height.
+    core.reset_joint_pos[:] = 0.0
+    core.reset_mask[:] = True
+    core.reset()
+    body = core.body_pose_w[0]
+    for leg, calf in enumerate((3, 6, 9, 12)):
+        thigh_z = body[calf - 1, 2]
+        foot_z = core.foot_pos_w[0, leg, 2]
+        assert abs(float(thigh_z - foot_z) - 0.4) < 1e-4
+    core.reset_joint_pos[:] = torch.tensor(core.cfg.default_joint_pos_rad)
+
+
+def test_default_pose_stands_for_two_seconds(device):
+    core = core_for(device)
+    for _ in range(100):  # 100 policy steps x 20 ms = 2 s
+        core.step()
+    z = core.root_pos_w[:, 2]
+    assert torch.all((z > 0.25) & (z < 0.35)), z
+    # upright: the trunk z axis stays within ~8 degrees of vertical
+    q = core.root_quat_w
+    up_z = 1.0 - 2.0 * (q[:, 0] ** 2 + q[:, 1] ** 2)
+    assert torch.all(up_z > 0.99), up_z
+    # the four feet carry the weight (contact forces sum to m g)
+    total_fz = core.foot_force_w[..., 2].sum(dim=1)
+    assert torch.allclose(total_fz, torch.full_like(total_fz, A1_MASS_KG * 9.81), rtol=0.1)
+    assert int(core.overflow_count.sum()) == 0
+
+
+def test_drive_mode_stands(device):
+    core = core_for(device, "drive")
+    for _ in range(50):
+        core.step()
+    z = core.root_pos_w[:, 2]
+    assert torch.all((z > 0.25) & (z < 0.35)), z
+
+
+def test_reset_subset_leaves_others_untouched(device):
+    core = core_for(device)
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(10):
+        core.joint_pos_target[:] = core.reset_joint_pos + 0.3 * (torch.rand(4, 12, generator=gen) - 0.5).to(core.torch_device)
+        core.step()
+    before_q = core.joint_q_all.clone()
+    before_qd = core.joint_qd_all.clone()
+    before_body = core.body_pose_w.clone()
+    core.reset_root_pose[1, 0] = 5.0
+    core.reset_root_pose[3, 1] = -5.0
+    core.reset_mask[:] = torch.tensor([False, True, False, True])
+    core.reset()
+    core.reset_mask[:] = False
+    for e in (0, 2):
+        assert torch.equal(core.joint_q_all[e], before_q[e])
+        assert torch.equal(core.joint_qd_all[e], before_qd[e])
+        assert torch.equal(core.body_pose_w[e], before_body[e])
+    for e in (1, 3):
+        assert torch.allclose(core.joint_q_all[e, :7], core.reset_root_pose[e])
+        assert torch.allclose(core.joint_pos[e], core.reset_joint_pos[e])
+        assert torch.all(core.joint_vel[e] == 0)
+        assert torch.allclose(core.body_pose_w[e, 0, :3], core.reset_root_pose[e, :3], atol=1e-6)  # FK refreshed
+    core.reset_root_pose[1, 0] = core.reset_root_pose[0, 0]
+    core.reset_root_pose[3, 1] = core.reset_root_pose[2, 1]
+
+
+def test_torch_views_share_memory(device):
+    core = core_for(device)
+    assert core.joint_pos.data_ptr() == wp.to_torch(core.state_0.joint_q).data_ptr() + 7 * 4
+    assert core.joint_pos_target.data_ptr() == wp.to_torch(core._q_target).data_ptr()
+    # A write through the action view is what the sim tracks: bend env 2's FR calf and see it move.
+    core.joint_pos_target[2, 2] = -2.2
+    for _ in range(15):
+        core.step()
+    assert float(core.joint_pos[2, 2]) < -1.9
+    assert float(core.joint_pos[0, 2]) > -1.75  # untouched env: near its -1.5 rad default (sags under load)
+    # A write into the state view is seen by the sim: lift env 1 by 0.5 m and it falls from there.
+    core.root_pos_w[1, 2] += 0.5
+    core.step()
+    assert float(core.root_pos_w[1, 2]) > 0.6
+
+
+def test_torques_never_exceed_effort_limits(device):
+    core = core_for(device)
+    limit = torch.as_tensor(core.effort_limit_nm, device=core.torch_device)
+    assert torch.allclose(limit, torch.tensor([20.0, 30.0, 30.0] * 4, device=core.torch_device))
+    gen = torch.Generator().manual_seed(1)
+    for _ in range(10):
+        core.joint_pos_target[:] = (torch.rand(4, 12, generator=gen) * 8.0 - 4.0).to(core.torch_device)
+        core.step()
+        assert torch.all(core.torque.abs() <= limit + 1e-5)
+    assert torch.any(core.torque.abs() > 0.999 * limit)  # the clip was reached
+
+
+def test_pd_kernel_matches_reference(device):
+    rng = np.random.default_rng(0)
+    n, j, c, d = 3, 12, 19, 18
+    q = rng.normal(size=(n, c)).astype(np.float32)
+    qd = rng.normal(size=(n, d)).astype(np.float32) * 5
+    tgt = rng.normal(size=(n, j)).astype(np.float32)
+    kps, kds = rng.uniform(0.8, 1.2, (n, j)).astype(np.float32), rng.uniform(0.8, 1.2, (n, j)).astype(np.float32)
+    kp, kd = np.full(j, 40.0, np.float32), np.full(j, 1.0, np.float32)
+    lim = np.array([20.0, 30.0, 30.0] * 4, np.float32)
+    joint_f = wp.zeros(n * d, dtype=float, device=device)
+    tau = wp.zeros((n, j), dtype=float, device=device)
+    arr = lambda a: wp.array(a, dtype=float, device=device)  # noqa: E731
+    wp.launch(K.pd_torque_kernel, dim=(n, j), device=device,
+              inputs=[arr(q.ravel()), arr(qd.ravel()), arr(tgt), arr(kps), arr(kds), arr(kp), arr(kd), arr(lim), c, d, 7, 6],
+              outputs=[joint_f, tau])
+    ref = K.pd_torque_reference(q[:, 7:], qd[:, 6:], tgt, kps, kds, kp, kd, lim)
+    np.testing.assert_allclose(tau.numpy(), ref, rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(joint_f.numpy().reshape(n, d)[:, 6:], ref, rtol=1e-5, atol=1e-4)
+    assert np.all(joint_f.numpy().reshape(n, d)[:, :6] == 0)
+
+
+def test_foot_kernel_matches_reference(device):
+    rng = np.random.default_rng(2)
+    n, b = 2, 13
+    pose = np.zeros((n * b, 7), np.float32)
+    pose[:, :3] = rng.normal(size=(n * b, 3))
+    quat = rng.normal(size=(n * b, 4))
+    pose[:, 3:] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    out = wp.zeros((n, 4), dtype=wp.vec3, device=device)
+    wp.launch(K.foot_positions_kernel, dim=(n, 4), device=device,
+              inputs=[wp.array(pose, dtype=wp.transform, device=device), wp.array([3, 6, 9, 12], dtype=int, device=device),
+                      b, wp.vec3(0.0, 0.0, -0.2)], outputs=[out])
+    ref = K.foot_positions_reference(pose.astype(np.float64), [3, 6, 9, 12], b, (0.0, 0.0, -0.2))
+    np.testing.assert_allclose(out.numpy(), ref, atol=1e-5)
+
+
+def test_stands_on_box_top_heightfield(device):
+    """An A1 on a 0.5 m box top (5 cm heightfield, MuJoCo contacts) neither sinks nor slides off."""
+    tm = flat_map(size_m=6.0, cell_m=0.05)
+    h = tm.heights_m.copy()
+    i0 = int(round((-0.6 - tm.origin_xy_m[0]) / 0.05))
+    i1 = int(round((0.6 - tm.origin_xy_m[0]) / 0.05))
+    h[i0:i1 + 1, i0:i1 + 1] = 0.5
+    box = TerrainMap(heights_m=h, cell_m=0.05, origin_xy_m=tm.origin_xy_m, border_m=0.0, sub_size_m=tm.sub_size_m,
+                     spawn_xyz_m=tm.spawn_xyz_m, goals_xyz_m=tm.goals_xyz_m, type_ids=tm.type_ids,
+                     difficulty=tm.difficulty)
+    core = PhysicsCore(SimCfg(num_envs=2, device=device), terrain=box,
+                       spawn_xyz_m=np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.5]]))
+    for _ in range(75):
+        core.step()
+    z = core.root_pos_w[:, 2] - 0.5
+    assert torch.all((z > 0.25) & (z < 0.35)), z
+    assert torch.all(core.foot_pos_w[..., 2] > 0.5 + 0.02 - 0.01)  # toe spheres (r = 2 cm) rest on the top
+    assert int(core.overflow_count.sum()) == 0
+
+
+def test_bad_input_errors():
+    with pytest.raises(ValueError, match="num_envs"):
+        SimCfg(num_envs=0)
+    with pytest.raises(ValueError, match="unknown device"):
+        resolve_device("tpu")
+    if not wp.is_cuda_available():
+        with pytest.raises(ValueError, match="no CUDA device"):
+            resolve_device("cuda")
+    with pytest.raises(ValueError, match="does not exist"):
+        PhysicsCore(SimCfg(num_envs=1, device="cpu", robot_file="/nonexistent/robot.urdf"))
+
+
+def test_bad_robot_file_and_terrain(tmp_path):
+    bad = tmp_path / "broken.urdf"
+    bad.write_text("<robot name='x'><link name='a'>")
+    with pytest.raises(ValueError, match="does not parse"):
+        PhysicsCore(SimCfg(num_envs=1, device="cpu", robot_file=str(bad)))
+    tm = flat_map(size_m=2.0, cell_m=0.1)
+    with pytest.raises(ValueError, match="2-D"):
+        TerrainMap(heights_m=tm.heights_m[0], cell_m=0.1, origin_xy_m=tm.origin_xy_m, border_m=0.0,
+                   sub_size_m=tm.sub_size_m, spawn_xyz_m=tm.spawn_xyz_m, goals_xyz_m=tm.goals_xyz_m,
+                   type_ids=tm.type_ids, difficulty=tm.difficulty)
+    h = tm.heights_m.copy()
+    h[3, 3] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        TerrainMap(heights_m=h, cell_m=0.1, origin_xy_m=tm.origin_xy_m, border_m=0.0, sub_size_m=tm.sub_size_m,
+                   spawn_xyz_m=tm.spawn_xyz_m, goals_xyz_m=tm.goals_xyz_m, type_ids=tm.type_ids,
+                   difficulty=tm.difficulty)
+
+
+def test_user_robot_file_through_same_field():
+    """The same config field loads a user's URDF (here a copy of the packaged one, mirrored to a new path)."""
+    import shutil
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        path = shutil.copy(a1_urdf_path(), f"{d}/my_robot.urdf")
+        core = PhysicsCore(SimCfg(num_envs=1, device="cpu", robot_file=path))
+        assert core.num_joints == 12

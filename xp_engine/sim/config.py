@@ -1,0 +1,79 @@
+"""Configuration of the physics core (frozen, validated at construction)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from xp_engine.sim.robot import DEFAULT_JOINT_POS_RAD, FOOT_OFFSET_M
+
+PD_MODES = ("torque", "drive")
+CONTACT_PATHS = ("mujoco", "newton")
+TERRAIN_COLLIDERS = ("all", "feet_trunk", "feet")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimCfg:
+    """Physics-core settings.
+
+    ``pd_mode``: ``"torque"`` computes tau = kp_scale*Kp*(q_target - q) - kd_scale*Kd*qd, clipped to the effort
+    limits, in an xp_engine Warp kernel at every substep and writes it to ``control.joint_f`` (the reference's
+    explicit PD); ``"drive"`` uses Newton joint-target drives (MuJoCo position actuators, damping implicit).
+    ``contact_path``: ``"mujoco"`` = MuJoCo's own collision detection on the heightfield; ``"newton"`` = Newton's
+    CollisionPipeline feeding contacts to MuJoCo. ``terrain_colliders``: which robot shapes collide at all
+    (robots never collide with each other or themselves): ``"all"`` link shapes, ``"feet_trunk"``, ``"feet"``.
+    """
+
+    num_envs: int = 4
+    device: str | None = None
+    """Warp device: "cpu", "cuda", "cuda:N", or None for CUDA when available, else CPU."""
+    robot_file: str | None = None
+    """URDF or MJCF path; None = the A1 shipped in the package."""
+    dt_s: float = 0.005
+    decimation: int = 4
+    kp_nm_per_rad: float = 40.0
+    kd_nms_per_rad: float = 1.0
+    pd_mode: str = "torque"
+    armature_kgm2: float = 0.0
+    default_joint_pos_rad: tuple[float, ...] = DEFAULT_JOINT_POS_RAD
+    foot_link_names: tuple[str, ...] = ("FR_lower", "FL_lower", "RR_lower", "RL_lower")
+    """Links carrying the feet (label suffixes), in foot order."""
+    foot_offset_m: tuple[float, float, float] = FOOT_OFFSET_M
+    """Foot centre in each foot link's frame [m]."""
+    init_height_m: float = 0.42
+    spawn_spacing_m: float = 1.0
+    """Spacing of the default spawn grid when no spawn positions are given [m]."""
+    contact_path: str = "mujoco"
+    terrain_colliders: str = "all"
+    friction: float = 1.0
+    njmax: int = 160
+    nconmax: int = 64
+    solver_iterations: int = 20
+    ls_iterations: int = 10
+    cone: str = "pyramidal"
+    use_cuda_graph: bool = True
+    extra_solver_args: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.num_envs, int) or self.num_envs < 1:
+            raise ValueError(f"SimCfg.num_envs must be an integer >= 1, got {self.num_envs!r}")
+        if not (self.dt_s > 0):
+            raise ValueError(f"SimCfg.dt_s must be > 0 [s], got {self.dt_s}")
+        if not isinstance(self.decimation, int) or self.decimation < 1:
+            raise ValueError(f"SimCfg.decimation must be an integer >= 1, got {self.decimation!r}")
+        if self.pd_mode not in PD_MODES:
+            raise ValueError(f"SimCfg.pd_mode must be one of {PD_MODES}, got {self.pd_mode!r}")
+        if self.contact_path not in CONTACT_PATHS:
+            raise ValueError(f"SimCfg.contact_path must be one of {CONTACT_PATHS}, got {self.contact_path!r}")
+        if self.terrain_colliders not in TERRAIN_COLLIDERS:
+            raise ValueError(f"SimCfg.terrain_colliders must be one of {TERRAIN_COLLIDERS}, got {self.terrain_colliders!r}")
+        if self.kp_nm_per_rad < 0 or self.kd_nms_per_rad < 0:
+            raise ValueError("SimCfg.kp_nm_per_rad and kd_nms_per_rad must be >= 0")
+        if self.cone not in ("pyramidal", "elliptic"):
+            raise ValueError(f"SimCfg.cone must be 'pyramidal' or 'elliptic', got {self.cone!r}")
+        if self.device is not None and not isinstance(self.device, str):
+            raise ValueError(f"SimCfg.device must be a string such as 'cpu' or 'cuda:0', got {self.device!r}")
+
+    @property
+    def policy_dt_s(self) -> float:
+        """Policy period [s] = dt_s * decimation."""
+        return self.dt_s * self.decimation

@@ -1,0 +1,391 @@
+"""The batched physics core: N A1 worlds over one shared static terrain, stepped as one CUDA graph.
+
+``PhysicsCore`` knows nothing of rewards or observations. It exposes the simulation state as zero-copy torch
+views of Warp arrays (bound once; writes through a view are seen by the sim), takes joint position targets
+through a torch view, and resets any subset of envs through a mask (no index lists, no host sync).
+
+Frames and units: world frame z up; quaternions xyzw (Warp order); root position = trunk frame origin [m];
+root linear velocity = trunk COM velocity in world [m/s]; angular velocity in world [rad/s]. Joint order is the
+robot file's DFS order (for the packaged A1: FR, FL, RR, RL x (hip, thigh, calf)).
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import torch
+import warp as wp
+
+from xp_engine.sim import kernels as K
+from xp_engine.sim.config import SimCfg
+from xp_engine.sim.robot import a1_urdf_path
+from xp_engine.terrain.map import TerrainMap
+
+wp.config.quiet = True
+
+
+def resolve_device(name: str | None) -> str:
+    """Validated Warp device name; None picks CUDA when available, else the CPU."""
+    wp.init()
+    if name is None:
+        return "cuda:0" if wp.is_cuda_available() else "cpu"
+    if name == "cpu":
+        return "cpu"
+    if name == "cuda" or name.startswith("cuda:"):
+        if not wp.is_cuda_available():
+            raise ValueError(f"device {name!r} was requested but no CUDA device is available here; use device='cpu'")
+        index = 0 if name == "cuda" else name.split(":", 1)[1]
+        if not str(index).isdigit() or int(index) >= wp.get_cuda_device_count():
+            raise ValueError(f"device {name!r}: there are {wp.get_cuda_device_count()} CUDA devices (cuda:0..)")
+        return f"cuda:{int(index)}"
+    raise ValueError(f"unknown device {name!r}: expected 'cpu', 'cuda' or 'cuda:N'")
+
+
+def _load_robot(builder, path: Path, cfg: SimCfg) -> None:
+    """Add the robot file (URDF or MJCF) to ``builder`` as a floating-base articulation."""
+    if not path.is_file():
+        raise ValueError(f"SimCfg.robot_file {str(path)!r} does not exist (give a URDF or MJCF file path)")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as err:
+        raise ValueError(f"SimCfg.robot_file {str(path)!r} does not parse as XML: {err}") from None
+    xform = wp.transform((0.0, 0.0, cfg.init_height_m), wp.quat_identity())
+    try:
+        if root.tag == "robot":
+            builder.add_urdf(str(path), xform=xform, floating=True, collapse_fixed_joints=True,
+                             enable_self_collisions=False, hide_visuals=True)
+        elif root.tag == "mujoco":
+            builder.add_mjcf(str(path), xform=xform, floating=True, collapse_fixed_joints=True,
+                             enable_self_collisions=False, hide_visuals=True)
+        else:
+            raise ValueError(f"SimCfg.robot_file {str(path)!r}: root element <{root.tag}> is neither <robot> (URDF) "
+                             "nor <mujoco> (MJCF)")
+    except ValueError:
+        raise
+    except Exception as err:  # importer errors deep inside Newton
+        raise ValueError(f"SimCfg.robot_file {str(path)!r} could not be imported: {err}") from err
+
+
+def _terrain_heightfield(terrain: TerrainMap):
+    """Newton heightfield (row = y, col = x) and its world transform for a TerrainMap (row = x, col = y)."""
+    import newton
+
+    h = np.ascontiguousarray(terrain.heights_m.T, dtype=np.float32)
+    ny, nx = h.shape
+    hx, hy = 0.5 * (nx - 1) * terrain.cell_m, 0.5 * (ny - 1) * terrain.cell_m
+    lo, hi = float(h.min()), float(h.max())
+    if hi - lo < 1e-4:
+        hi = lo + 1e-4
+    hf = newton.Heightfield(h, ny, nx, hx=hx, hy=hy, min_z=lo, max_z=hi)
+    cx, cy = terrain.origin_xy_m[0] + hx, terrain.origin_xy_m[1] + hy
+    return hf, wp.transform((cx, cy, 0.0), wp.quat_identity())
+
+
+class PhysicsCore:
+    """N robots over one terrain; ``step()`` advances one policy step (``decimation`` substeps) as one graph.
+
+    Torch views (shape [num_envs, ...], on the sim device, bound once):
+        root_pos_w [N, 3] m, root_quat_w [N, 4] xyzw, root_lin_vel_w [N, 3] m/s, root_ang_vel_w [N, 3] rad/s,
+        joint_pos [N, J] rad, joint_vel [N, J] rad/s, body_pose_w [N, B, 7], body_vel_w [N, B, 6] (lin, ang),
+        foot_pos_w [N, F, 3] m, foot_force_w [N, F, 3] N, body_force_w [N, B, 3] N, torque [N, J] N m,
+        joint_pos_target [N, J] rad (write actions here), kp_scale / kd_scale [N, J] (per-env gain scales),
+        overflow_count [N] int32 (substeps with a solver capacity overflow, cumulative).
+    Reset buffers (write rows, set ``reset_mask``, call ``reset()``): reset_root_pose [N, 7], reset_root_vel [N, 6],
+        reset_joint_pos [N, J], reset_joint_vel [N, J], reset_mask [N] bool.
+    """
+
+    def __init__(self, cfg: SimCfg, terrain: TerrainMap | None = None, spawn_xyz_m: np.ndarray | None = None):
+        import newton
+
+        self.cfg = cfg
+        self.device = resolve_device(cfg.device)
+        self.torch_device = torch.device("cpu" if self.device == "cpu" else self.device)
+        n = self.num_envs = cfg.num_envs
+
+        robot = newton.ModelBuilder()
+        newton.solvers.SolverMuJoCo.register_custom_attributes(robot)
+        robot.default_shape_cfg.mu = cfg.friction
+        _load_robot(robot, Path(cfg.robot_file) if cfg.robot_file else a1_urdf_path(), cfg)
+        self.coords_per_env = robot.joint_coord_count
+        self.dofs_per_env = robot.joint_dof_count
+        self.bodies_per_env = robot.body_count
+        self.num_joints = self.dofs_per_env - 6
+        if len(cfg.default_joint_pos_rad) != self.num_joints:
+            raise ValueError(f"SimCfg.default_joint_pos_rad has {len(cfg.default_joint_pos_rad)} entries but the robot "
+                             f"has {self.num_joints} actuated joints")
+        self.body_names = [lbl.split("/")[-1] for lbl in robot.body_label]
+        self.joint_names = [lbl.split("/")[-1] for lbl in robot.joint_label[1:]]
+        try:
+            self.foot_bodies = [self.body_names.index(nm) for nm in cfg.foot_link_names]
+        except ValueError:
+            raise ValueError(f"SimCfg.foot_link_names {cfg.foot_link_names} are not all links of the robot "
+                             f"(links: {self.body_names})") from None
+        # The template pose only seeds MuJoCo's capacity estimate at construction: keep it clear of the terrain
+        # (a pose inside a box would make MuJoCo size nconmax for a deep penetration); resets place the robots.
+        lift_m = float(terrain.heights_m.max()) if isinstance(terrain, TerrainMap) else 0.0
+        self._configure_robot(robot, newton, lift_m)
+        self.effort_limit_nm = np.asarray(robot.joint_effort_limit[6:], dtype=np.float32)
+
+        scene = newton.ModelBuilder()
+        scene.replicate(robot, n)
+        if terrain is None:
+            scene.add_ground_plane(cfg=newton.ModelBuilder.ShapeConfig(mu=cfg.friction))
+        else:
+            if not isinstance(terrain, TerrainMap):
+                raise ValueError(f"terrain must be a TerrainMap or None, got {type(terrain).__name__}")
+            hf, xf = _terrain_heightfield(terrain)
+            scene.add_shape_heightfield(xform=xf, heightfield=hf, cfg=newton.ModelBuilder.ShapeConfig(mu=cfg.friction),
+                                        label="terrain")
+        self.terrain = terrain
+        self.model = scene.finalize(device=self.device)
+        self.shapes_per_env = robot.shape_count
+        self._newton = newton
+        self._build_solver(newton)
+        self._build_buffers(spawn_xyz_m)
+        self._build_sensors(newton)
+        self._bind_views()
+        self.use_graph = cfg.use_cuda_graph and wp.get_device(self.device).is_cuda
+        self._step_graph = self._reset_graph = None
+        self.reset_mask[:] = True
+        self.reset()
+        self._simulate()  # warm-up: compiles kernels, allocates lazy solver buffers
+        self.reset()
+        if self.use_graph:
+            with wp.ScopedCapture(device=self.device) as cap:
+                self._simulate()
+            self._step_graph = cap.graph
+            with wp.ScopedCapture(device=self.device) as cap:
+                self._reset_impl()
+            self._reset_graph = cap.graph
+        self.overflow_count.zero_()
+        self.reset_mask[:] = False
+
+    # ----------------------------------------------------------------------------------------------- build
+    def _configure_robot(self, robot, newton, lift_m: float) -> None:
+        cfg = self.cfg
+        robot.joint_q[:3] = [0.0, 0.0, cfg.init_height_m + max(lift_m, 0.0) + 0.05]
+        robot.joint_q[7:] = list(cfg.default_joint_pos_rad)
+        mode_drive = int(newton.JointTargetMode.POSITION)
+        mode_none = int(newton.JointTargetMode.NONE)
+        for j in range(self.num_joints):
+            d = 6 + j
+            robot.joint_armature[d] = cfg.armature_kgm2
+            robot.joint_target_q[7 + j] = cfg.default_joint_pos_rad[j]
+            if cfg.pd_mode == "drive":
+                robot.joint_target_ke[d] = cfg.kp_nm_per_rad
+                robot.joint_target_kd[d] = cfg.kd_nms_per_rad
+                robot.joint_target_mode[d] = mode_drive
+            else:
+                robot.joint_target_ke[d] = 0.0
+                robot.joint_target_kd[d] = 0.0
+                robot.joint_target_mode[d] = mode_none
+        # Which robot shapes collide (with the terrain: worlds never collide with each other, self-collision is off).
+        keep = {"all": None, "feet": set(), "feet_trunk": {0}}[cfg.terrain_colliders]
+        collide_bit = int(newton.ShapeFlags.COLLIDE_SHAPES)
+        for s in range(robot.shape_count):
+            body = robot.shape_body[s]
+            size = robot.shape_scale[s]
+            tiny = max(size) < 0.002  # the 1 mm IMU box merged into the trunk
+            is_foot = body in self.foot_bodies and int(robot.shape_type[s]) == int(newton.GeoType.SPHERE)
+            on = not tiny and (keep is None or is_foot or body in keep)
+            flags = int(robot.shape_flags[s])
+            robot.shape_flags[s] = (flags | collide_bit) if on else (flags & ~collide_bit)
+        self.foot_shapes_local = [s for s in range(robot.shape_count)
+                                  if robot.shape_body[s] in self.foot_bodies
+                                  and int(robot.shape_type[s]) == int(newton.GeoType.SPHERE)]
+        self.foot_shapes_local.sort(key=lambda s: self.foot_bodies.index(robot.shape_body[s]))
+
+    def _build_solver(self, newton) -> None:
+        cfg = self.cfg
+        args = dict(njmax=cfg.njmax, nconmax=cfg.nconmax, iterations=cfg.solver_iterations,
+                    ls_iterations=cfg.ls_iterations, cone=cfg.cone, solver="newton", integrator="implicitfast",
+                    use_mujoco_contacts=(cfg.contact_path == "mujoco"))
+        args.update(cfg.extra_solver_args)
+        self.solver = newton.solvers.SolverMuJoCo(self.model, **args)
+        self.state_0, self.state_1 = self.model.state(), self.model.state()
+        self.control = self.model.control()
+        rigid_max = self.solver.get_max_contact_count() if cfg.contact_path == "mujoco" else None
+        self.pipeline = newton.CollisionPipeline(self.model, rigid_contact_max=rigid_max, soft_contact_max=0)
+        self.contacts = self.pipeline.contacts()
+        kinds = self.solver.ObservableKind
+        self.obs_substep = self.solver.observables({kinds.OVERFLOW}, contacts=self.contacts)
+        self.obs_last = self.solver.observables({kinds.OVERFLOW, kinds.CONTACT_F}, contacts=self.contacts)
+
+    def _build_buffers(self, spawn_xyz_m) -> None:
+        n, j, dev = self.num_envs, self.num_joints, self.device
+        f = len(self.foot_bodies)
+        self._q_target = wp.zeros((n, j), dtype=float, device=dev)
+        self._kp_scale = wp.ones((n, j), dtype=float, device=dev)
+        self._kd_scale = wp.ones((n, j), dtype=float, device=dev)
+        self._kp = wp.full(j, self.cfg.kp_nm_per_rad, dtype=float, device=dev)
+        self._kd = wp.full(j, self.cfg.kd_nms_per_rad, dtype=float, device=dev)
+        self._effort = wp.array(self.effort_limit_nm, dtype=float, device=dev)
+        self._torque = wp.zeros((n, j), dtype=float, device=dev)
+        self._joint_f_scratch = wp.zeros(self.model.joint_dof_count, dtype=float, device=dev)
+        self._foot_pos = wp.zeros((n, f), dtype=wp.vec3, device=dev)
+        self._foot_bodies = wp.array(self.foot_bodies, dtype=int, device=dev)
+        self._overflow_count = wp.zeros(n, dtype=wp.int32, device=dev)
+        self._reset_mask = wp.zeros(n, dtype=wp.bool, device=dev)
+        self._world_mask = wp.zeros(self.model.world_count + 1, dtype=wp.bool, device=dev)
+        self._reset_root_pose = wp.zeros((n, 7), dtype=float, device=dev)
+        self._reset_root_vel = wp.zeros((n, 6), dtype=float, device=dev)
+        self._reset_joint_pos = wp.zeros((n, j), dtype=float, device=dev)
+        self._reset_joint_vel = wp.zeros((n, j), dtype=float, device=dev)
+        if spawn_xyz_m is None:
+            side = int(np.ceil(np.sqrt(n)))
+            idx = np.arange(n)
+            sp = self.cfg.spawn_spacing_m
+            spawn_xyz_m = np.stack([(idx // side - (side - 1) / 2) * sp, (idx % side - (side - 1) / 2) * sp,
+                                    np.zeros(n)], axis=1)
+        spawn = np.asarray(spawn_xyz_m, dtype=np.float32)
+        if spawn.shape != (n, 3) or not np.all(np.isfinite(spawn)):
+            raise ValueError(f"spawn_xyz_m must be a finite array of shape ({n}, 3), got {spawn.shape}")
+        pose = np.zeros((n, 7), dtype=np.float32)
+        pose[:, :3] = spawn + np.array([0.0, 0.0, self.cfg.init_height_m], dtype=np.float32)
+        pose[:, 6] = 1.0
+        self._reset_root_pose.assign(pose)
+        self._reset_joint_pos.assign(np.tile(np.asarray(self.cfg.default_joint_pos_rad, dtype=np.float32), (n, 1)))
+        self._q_target.assign(self._reset_joint_pos)
+
+    def _build_sensors(self, newton) -> None:
+        from newton.sensors import SensorContact
+
+        n, spe, bpe = self.num_envs, self.shapes_per_env, self.bodies_per_env
+        feet = [e * spe + s for e in range(n) for s in self.foot_shapes_local]
+        self.foot_sensor = SensorContact(self.model, sensing_shapes=feet, request_contact_attributes=False)
+        self.body_sensor = SensorContact(self.model, sensing_bodies=list(range(n * bpe)),
+                                         request_contact_attributes=False)
+
+    def _bind_views(self) -> None:
+        n, c, d, b, j = self.num_envs, self.coords_per_env, self.dofs_per_env, self.bodies_per_env, self.num_joints
+        t = wp.to_torch
+        q = t(self.state_0.joint_q).view(n, c)
+        qd = t(self.state_0.joint_qd).view(n, d)
+        self.root_pos_w, self.root_quat_w, self.joint_pos = q[:, :3], q[:, 3:7], q[:, 7:]
+        self.root_lin_vel_w, self.root_ang_vel_w, self.joint_vel = qd[:, :3], qd[:, 3:6], qd[:, 6:]
+        self.joint_q_all, self.joint_qd_all = q, qd
+        self.body_pose_w = t(self.state_0.body_q).view(n, b, 7)
+        self.body_vel_w = t(self.state_0.body_qd).view(n, b, 6)
+        self.foot_pos_w = t(self._foot_pos).view(n, -1, 3)
+        self.foot_force_w = t(self.foot_sensor.total_force).view(n, -1, 3)
+        self.body_force_w = t(self.body_sensor.total_force).view(n, b, 3)
+        self.torque = t(self._torque)
+        self.joint_pos_target = t(self._q_target)
+        self.kp_scale, self.kd_scale = t(self._kp_scale), t(self._kd_scale)
+        self.overflow_count = t(self._overflow_count)
+        self.reset_mask = t(self._reset_mask)
+        self.reset_root_pose, self.reset_root_vel = t(self._reset_root_pose), t(self._reset_root_vel)
+        self.reset_joint_pos, self.reset_joint_vel = t(self._reset_joint_pos), t(self._reset_joint_vel)
+        self.joint_target_q_ctrl = t(self.control.joint_target_q).view(n, c)[:, 7:] if self.control.joint_target_q is not None else None
+
+    # ------------------------------------------------------------------------------------------------ step
+    def _simulate(self) -> None:
+        newton_contacts = self.cfg.contact_path == "newton"
+        steps = self.cfg.decimation
+        n, j = self.num_envs, self.num_joints
+        if self.cfg.pd_mode == "drive":
+            self._copy_targets_to_control()
+        for k in range(steps):
+            s_in, s_out = self.state_0, self.state_1
+            joint_f = self.control.joint_f if self.cfg.pd_mode == "torque" else self._joint_f_scratch
+            wp.launch(K.pd_torque_kernel, dim=(n, j), device=self.device,
+                      inputs=[s_in.joint_q, s_in.joint_qd, self._q_target, self._kp_scale, self._kd_scale, self._kp,
+                              self._kd, self._effort, self.coords_per_env, self.dofs_per_env, 7, 6],
+                      outputs=[joint_f, self._torque])
+            last = k == steps - 1
+            obs = self.obs_last if last else self.obs_substep
+            if newton_contacts:
+                self.pipeline.collide(s_in, self.contacts)
+            self.solver.step(s_in, s_out, self.control, self.contacts if (newton_contacts or last) else None,
+                             self.cfg.dt_s, observables=obs)
+            wp.launch(K.count_overflow_kernel, dim=n, inputs=[obs.overflow, self._overflow_count], device=self.device)
+            if last and steps % 2 == 1:
+                self.state_0.assign(s_out)
+            else:
+                self.state_0, self.state_1 = s_out, s_in
+        self._post_step()
+
+    def _copy_targets_to_control(self) -> None:
+        wp.launch(_copy_targets_kernel, dim=(self.num_envs, self.num_joints), device=self.device,
+                  inputs=[self._q_target, self.coords_per_env, 7], outputs=[self.control.joint_target_q])
+
+    def _post_step(self) -> None:
+        wp.launch(K.foot_positions_kernel, dim=(self.num_envs, len(self.foot_bodies)), device=self.device,
+                  inputs=[self.state_0.body_q, self._foot_bodies, self.bodies_per_env, wp.vec3(*self.cfg.foot_offset_m)],
+                  outputs=[self._foot_pos])
+        self.foot_sensor.update(None, self.contacts, observables=self.obs_last)
+        self.body_sensor.update(None, self.contacts, observables=self.obs_last)
+
+    def step(self) -> None:
+        """Advance one policy step: ``decimation`` substeps of PD + physics, then feet and contact sensors."""
+        if self._step_graph is not None:
+            wp.capture_launch(self._step_graph)
+        else:
+            self._simulate()
+
+    # ----------------------------------------------------------------------------------------------- reset
+    def _reset_impl(self) -> None:
+        wp.launch(K.masked_reset_kernel, dim=self.num_envs, device=self.device,
+                  inputs=[self._reset_mask, self._reset_root_pose, self._reset_root_vel, self._reset_joint_pos,
+                          self._reset_joint_vel, self.coords_per_env, self.dofs_per_env],
+                  outputs=[self.state_0.joint_q, self.state_0.joint_qd, self._world_mask])
+        self.solver.reset(self.state_0, world_mask=self._world_mask, flags=self._newton.StateFlags.NONE)
+        self._newton.eval_fk(self.model, self.state_0.joint_q, self.state_0.joint_qd, self.state_0,
+                             mask=self._reset_mask)
+        wp.launch(K.foot_positions_kernel, dim=(self.num_envs, len(self.foot_bodies)), device=self.device,
+                  inputs=[self.state_0.body_q, self._foot_bodies, self.bodies_per_env, wp.vec3(*self.cfg.foot_offset_m)],
+                  outputs=[self._foot_pos])
+
+    def reset(self) -> None:
+        """Reset every env whose ``reset_mask`` entry is True to the ``reset_*`` buffers (others untouched)."""
+        if self._reset_graph is not None:
+            wp.capture_launch(self._reset_graph)
+        else:
+            self._reset_impl()
+
+    # --------------------------------------------------------------------------------------- model params
+    def set_friction(self, mu_per_env: torch.Tensor) -> None:
+        """Friction coefficient of every robot shape of each env, shape [N] (build/reset time, not per step)."""
+        mu = wp.to_torch(self.model.shape_material_mu)
+        per_env = mu[: self.num_envs * self.shapes_per_env].view(self.num_envs, self.shapes_per_env)
+        per_env[:] = mu_per_env.to(per_env.device, per_env.dtype).view(-1, 1)
+        self.solver.notify_model_changed(self._newton.ModelFlags.SHAPE_PROPERTIES)
+
+    def set_base_mass_com(self, added_mass_kg: torch.Tensor, com_shift_m: torch.Tensor) -> None:
+        """Add mass [kg] (shape [N]) to the trunk and shift its COM [m] (shape [N, 3]); build time only."""
+        b = self.bodies_per_env
+        mass = wp.to_torch(self.model.body_mass).view(self.num_envs, b)
+        com = wp.to_torch(self.model.body_com).view(self.num_envs, b, 3)
+        inv = wp.to_torch(self.model.body_inv_mass).view(self.num_envs, b)
+        if not hasattr(self, "_base_mass0"):
+            self._base_mass0, self._base_com0 = mass[:, 0].clone(), com[:, 0].clone()
+        mass[:, 0] = self._base_mass0 + added_mass_kg.to(mass.device)
+        inv[:, 0] = 1.0 / mass[:, 0]
+        com[:, 0] = self._base_com0 + com_shift_m.to(com.device)
+        self.solver.notify_model_changed(self._newton.ModelFlags.BODY_INERTIAL_PROPERTIES)
+
+    def set_gain_scales(self, kp_scale: torch.Tensor, kd_scale: torch.Tensor) -> None:
+        """Per-env per-joint motor-strength factors on Kp and Kd, shape [N, J] (both PD modes)."""
+        self.kp_scale[:] = kp_scale
+        self.kd_scale[:] = kd_scale
+        if self.cfg.pd_mode == "drive":
+            ke = wp.to_torch(self.model.joint_target_ke).view(self.num_envs, self.dofs_per_env)
+            kd = wp.to_torch(self.model.joint_target_kd).view(self.num_envs, self.dofs_per_env)
+            ke[:, 6:] = self.cfg.kp_nm_per_rad * kp_scale
+            kd[:, 6:] = self.cfg.kd_nms_per_rad * kd_scale
+            self.solver.notify_model_changed(self._newton.ModelFlags.JOINT_DOF_FORCE_PROPERTIES)
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Mass of one robot [kg] (env 0)."""
+        return float(self.model.body_mass.numpy()[: self.bodies_per_env].sum())
+
+
+@wp.kernel
+def _copy_targets_kernel(q_target: wp.array2d[float], coords_per_env: int, base_coords: int,
+                         joint_target_q: wp.array[float]):
+    e, j = wp.tid()
+    joint_target_q[e * coords_per_env + base_coords + j] = q_target[e, j]

@@ -1,0 +1,124 @@
+"""The one terrain object every stage reads: physics, kernels, depth raycaster, USD export, evaluation.
+
+Grid convention (same as the reference implementation): ``heights_m[i, j]`` is the ground height [m] of the
+cell whose sample point is at world ``x = origin_xy_m[0] + i * cell_m``, ``y = origin_xy_m[1] + j * cell_m``
+(axis 0 = x, axis 1 = y). Sub-terrain ``(row, col)`` covers world x in ``[row * L, (row + 1) * L)`` and y in
+``[col * W, (col + 1) * W)`` with ``(L, W) = sub_size_m``; the border surrounds the whole grid, so
+``origin_xy_m = (-border_m, -border_m)``. Rows are difficulty levels, columns terrain types.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class TerrainType(enum.IntEnum):
+    """Sub-terrain kinds. Values are the ids stored in ``TerrainMap.type_ids``."""
+
+    PARKOUR = 0
+    """Tilted stepping stones over a pit (the paper's tilted ramps)."""
+    HURDLE = 1
+    STEP = 2
+    GAP = 3
+    FLAT = 4
+    """Rough flat ground (the reference's ``parkour_flat``, env_class 17)."""
+    DEMO = 5
+    """The fixed demo course: hurdle, boxes, gaps, two tilted ramps."""
+
+
+@dataclass(frozen=True)
+class TerrainMap:
+    """A generated parkour map.
+
+    Attributes:
+        heights_m: Ground height [m], shape [nx, ny], float32, axis 0 = x, axis 1 = y.
+        cell_m: Cell size [m] along x and y.
+        origin_xy_m: World xy [m] of cell (0, 0).
+        border_m: Width [m] of the flat border around the sub-terrain grid.
+        sub_size_m: (length along x, width along y) of one sub-terrain [m].
+        spawn_xyz_m: World spawn origin of each sub-terrain [m], shape [rows, cols, 3].
+        goals_xyz_m: World waypoints of each sub-terrain [m], shape [rows, cols, num_goals, 3].
+        type_ids: ``TerrainType`` of each sub-terrain, shape [rows, cols], int32.
+        difficulty: Difficulty in [0, 1] of each sub-terrain, shape [rows, cols], float32.
+    """
+
+    heights_m: np.ndarray
+    cell_m: float
+    origin_xy_m: tuple[float, float]
+    border_m: float
+    sub_size_m: tuple[float, float]
+    spawn_xyz_m: np.ndarray
+    goals_xyz_m: np.ndarray
+    type_ids: np.ndarray
+    difficulty: np.ndarray
+
+    def __post_init__(self) -> None:
+        h = self.heights_m
+        if not isinstance(h, np.ndarray) or h.ndim != 2:
+            raise ValueError(f"heights_m must be a 2-D numpy array [nx, ny], got {getattr(h, 'shape', type(h))}")
+        if h.shape[0] < 2 or h.shape[1] < 2:
+            raise ValueError(f"heights_m must be at least 2 x 2 cells, got {h.shape}")
+        if not np.all(np.isfinite(h)):
+            raise ValueError("heights_m contains NaN or infinite values; every cell needs a finite height [m]")
+        if not (self.cell_m > 0):
+            raise ValueError(f"cell_m must be > 0 [m], got {self.cell_m}")
+        rows, cols = self.type_ids.shape
+        if self.spawn_xyz_m.shape != (rows, cols, 3):
+            raise ValueError(f"spawn_xyz_m must have shape {(rows, cols, 3)}, got {self.spawn_xyz_m.shape}")
+        if self.goals_xyz_m.ndim != 4 or self.goals_xyz_m.shape[:2] != (rows, cols) or self.goals_xyz_m.shape[3] != 3:
+            raise ValueError(f"goals_xyz_m must have shape (rows, cols, num_goals, 3), got {self.goals_xyz_m.shape}")
+        if self.difficulty.shape != (rows, cols):
+            raise ValueError(f"difficulty must have shape {(rows, cols)}, got {self.difficulty.shape}")
+
+    @property
+    def num_rows(self) -> int:
+        """Number of difficulty levels."""
+        return int(self.type_ids.shape[0])
+
+    @property
+    def num_cols(self) -> int:
+        """Number of terrain-type columns."""
+        return int(self.type_ids.shape[1])
+
+    @property
+    def num_goals(self) -> int:
+        """Waypoints per sub-terrain."""
+        return int(self.goals_xyz_m.shape[2])
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        """Extent of the grid [m] along x and y (distance between the first and last sample points)."""
+        nx, ny = self.heights_m.shape
+        return ((nx - 1) * self.cell_m, (ny - 1) * self.cell_m)
+
+    def cell_of(self, xy_m: np.ndarray) -> np.ndarray:
+        """Nearest cell index (i, j) of world points [m], shape [..., 2] -> int [..., 2], clipped to the grid."""
+        idx = np.rint((np.asarray(xy_m, dtype=np.float64) - np.asarray(self.origin_xy_m)) / self.cell_m).astype(np.int64)
+        return np.clip(idx, 0, np.asarray(self.heights_m.shape) - 1)
+
+    def height_at(self, xy_m: np.ndarray) -> np.ndarray:
+        """Height [m] of the nearest cell under world points [m], shape [..., 2] -> [...]."""
+        idx = self.cell_of(xy_m)
+        return self.heights_m[idx[..., 0], idx[..., 1]]
+
+
+def flat_map(size_m: float = 8.0, cell_m: float = 0.1, height_m: float = 0.0) -> TerrainMap:
+    """A single flat sub-terrain of ``size_m`` x ``size_m`` centred on the origin (for tests and smoke runs)."""
+    n = int(round(size_m / cell_m)) + 1
+    half = 0.5 * (n - 1) * cell_m
+    goals = np.zeros((1, 1, 8, 3), dtype=np.float32)
+    goals[0, 0, :, 0] = np.linspace(0.5, 0.5 * half, 8)
+    return TerrainMap(
+        heights_m=np.full((n, n), height_m, dtype=np.float32),
+        cell_m=cell_m,
+        origin_xy_m=(-half, -half),
+        border_m=0.0,
+        sub_size_m=(2 * half, 2 * half),
+        spawn_xyz_m=np.zeros((1, 1, 3), dtype=np.float32),
+        goals_xyz_m=goals,
+        type_ids=np.full((1, 1), int(TerrainType.FLAT), dtype=np.int32),
+        difficulty=np.zeros((1, 1), dtype=np.float32),
+    )
