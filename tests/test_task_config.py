@@ -10,7 +10,13 @@ from xp_engine.task.config import TASK_PRESETS, RewardScales, TaskCfg, handstand
 def test_reference_defaults():
     cfg = parkour_teacher()
     r = cfg.rewards
-    assert (r.tracking_goal_vel, r.tracking_yaw, r.lin_vel_z, r.ang_vel_xy, r.orientation) == (1.5, 0.5, -1.0, -0.05, -1.0)
+    assert (r.tracking_goal_vel, r.tracking_yaw, r.lin_vel_z, r.ang_vel_xy, r.orientation) == (
+        1.5,
+        0.5,
+        -1.0,
+        -0.05,
+        -1.0,
+    )
     assert (r.dof_acc, r.collision, r.action_rate, r.delta_torques, r.torques) == (-2.5e-7, -10.0, -0.1, -1e-7, -1e-5)
     assert (r.hip_pos, r.dof_error, r.feet_stumble, r.feet_edge, r.handstand) == (-0.5, -0.04, -1.0, -1.0, 0.0)
     # 20 s / 0.02 s = 1000 steps; 0.1 s delay = 5 steps; 6 s = 300; 8 s = 400.
@@ -54,7 +60,9 @@ def test_task_validation_names_field(kwargs, field_name):
         TaskCfg(**kwargs)
 
 
-@pytest.mark.parametrize("kwargs, field_name", [({"collision": 10.0}, "collision"), ({"tracking_yaw": -1.0}, "tracking_yaw")])
+@pytest.mark.parametrize(
+    "kwargs, field_name", [({"collision": 10.0}, "collision"), ({"tracking_yaw": -1.0}, "tracking_yaw")]
+)
 def test_reward_sign_validation(kwargs, field_name):
     with pytest.raises(ValueError, match=field_name):
         RewardScales(**kwargs)

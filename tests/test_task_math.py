@@ -40,7 +40,9 @@ def test_quat_rotate_hand_values(name, q, v, expected):
 
 def test_yaw90_world_x_is_body_minus_y():
     # A body yawed +90 deg sees the world +x axis along its own -y.
-    torch.testing.assert_close(quat_rotate_inv(YAW90, torch.tensor([[1.0, 0.0, 0.0]])), torch.tensor([[0.0, -1.0, 0.0]]))
+    torch.testing.assert_close(
+        quat_rotate_inv(YAW90, torch.tensor([[1.0, 0.0, 0.0]])), torch.tensor([[0.0, -1.0, 0.0]])
+    )
 
 
 def test_euler_hand_values():
@@ -67,7 +69,9 @@ def test_closed_forms_match_rotations():
 
 
 def test_projected_gravity_level_and_rolled():
-    torch.testing.assert_close(projected_gravity_b(torch.tensor([[0.0, 0.0, 0.0, 1.0]])), torch.tensor([[0.0, 0.0, -1.0]]))
+    torch.testing.assert_close(
+        projected_gravity_b(torch.tensor([[0.0, 0.0, 0.0, 1.0]])), torch.tensor([[0.0, 0.0, -1.0]])
+    )
     # Rolled +90 deg (left side up... y -> z): gravity appears along body -y.
     torch.testing.assert_close(projected_gravity_b(ROLL90), torch.tensor([[0.0, -1.0, 0.0]]), atol=1e-6, rtol=0)
 

@@ -9,7 +9,9 @@ cell on the high side, so a foot "within 5 cm of an edge" on either side is flag
 Modes:
 - ``"x"``: the reference. Neighbours and dilation along x only (jumps the robot walks across).
 - ``"xy"`` (default): the 8 neighbours (x, y and both diagonals), so stone sides and band sides count too;
-  dilation by a disk of ``radius_m``.
+  dilation by a disk of ``radius_m``. A diagonal neighbour is sqrt(2) cells away, so its threshold is
+  sqrt(2) * threshold_m (the same slope); with the axis threshold, 5 cm roughness of +-0.06 m alone reports
+  diagonal "jumps" on flat ground, while every real vertical jump is still seen by the axis neighbours.
 
 One deliberate difference from the reference: a cell lower than *both* x-neighbours (a one-cell trench) is an
 edge here; the reference's ``move_x`` sums +1 and -1 there and misses it.
@@ -83,19 +85,20 @@ def _make_edge_mask_kernel(mode: str):
     diagonal = mode == "xy"
 
     @wp.func
-    def raw_edge(h: wp.array2d(dtype=wp.float32), i: int, j: int, thr: float) -> bool:
+    def raw_edge(h: wp.array2d(dtype=wp.float32), i: int, j: int, thr: float, thr_diag: float) -> bool:
         hc = h[i, j]
         e = _rises(h, i, j, 1, 0, hc, thr) or _rises(h, i, j, -1, 0, hc, thr)
         if wp.static(diagonal):
             e = e or _rises(h, i, j, 0, 1, hc, thr) or _rises(h, i, j, 0, -1, hc, thr)
-            e = e or _rises(h, i, j, 1, 1, hc, thr) or _rises(h, i, j, 1, -1, hc, thr)
-            e = e or _rises(h, i, j, -1, 1, hc, thr) or _rises(h, i, j, -1, -1, hc, thr)
+            e = e or _rises(h, i, j, 1, 1, hc, thr_diag) or _rises(h, i, j, 1, -1, hc, thr_diag)
+            e = e or _rises(h, i, j, -1, 1, hc, thr_diag) or _rises(h, i, j, -1, -1, hc, thr_diag)
         return e
 
     @wp.kernel(module="unique", enable_backward=False)
     def edge_mask_kernel(
         h: wp.array2d(dtype=wp.float32),
         thr: float,
+        thr_diag: float,
         rx: int,
         ry: int,
         r2: float,
@@ -109,7 +112,7 @@ def _make_edge_mask_kernel(mode: str):
                 cj = j + dj
                 inside = ci >= 0 and ci < h.shape[0] and cj >= 0 and cj < h.shape[1]
                 if inside and float(di * di + dj * dj) <= r2:
-                    if raw_edge(h, ci, cj, thr):
+                    if raw_edge(h, ci, cj, thr, thr_diag):
                         hit = True
         out[i, j] = hit
 
@@ -119,17 +122,19 @@ def _make_edge_mask_kernel(mode: str):
 @wp.kernel(enable_backward=False)
 def _feet_on_edge_kernel(
     mask: wp.array2d(dtype=wp.bool),
-    origin_x: float,
-    origin_y: float,
-    cell: float,
+    origin_x: wp.float64,
+    origin_y: wp.float64,
+    cell: wp.float64,
     foot_pos_w: wp.array2d(dtype=wp.vec3),
     out: wp.array2d(dtype=wp.bool),
 ):
     e, f = wp.tid()
     p = foot_pos_w[e, f]
-    # Nearest cell (the reference's round((xy + border) / cell)), clamped to the grid.
-    i = wp.clamp(int(wp.floor((p[0] - origin_x) / cell + 0.5)), 0, mask.shape[0] - 1)
-    j = wp.clamp(int(wp.floor((p[1] - origin_y) / cell + 0.5)), 0, mask.shape[1] - 1)
+    # Nearest cell (the reference's round((xy + border) / cell)), clamped to the grid; float64 so the cell choice
+    # matches the numpy reference away from exact half-cell ties.
+    half = wp.float64(0.5)
+    i = wp.clamp(int(wp.floor((wp.float64(p[0]) - origin_x) / cell + half)), 0, mask.shape[0] - 1)
+    j = wp.clamp(int(wp.floor((wp.float64(p[1]) - origin_y) / cell + half)), 0, mask.shape[1] - 1)
     out[e, f] = mask[i, j]
 
 
@@ -161,7 +166,7 @@ def compute_edge_mask(
     wp.launch(
         _make_edge_mask_kernel(mode),
         dim=heights_m.shape,
-        inputs=[heights_m, thr, rx, ry, r2],
+        inputs=[heights_m, thr, thr * math.sqrt(2.0), rx, ry, r2],
         outputs=[out_mask],
         device=heights_m.device,
     )
@@ -218,7 +223,8 @@ def edge_mask_reference(
     h = check_heights_numpy(heights_m)
     cell = check_cell(cell_m)
     mode = _check_mode(mode)
-    thr = np.float32(_check_threshold(threshold_m, cell))
+    thr = _check_threshold(threshold_m, cell)
+    thresholds = {1: np.float32(thr), 2: np.float32(thr * math.sqrt(2.0))}  # by di^2 + dj^2 of the neighbour
     rx, ry, r2 = _footprint(mode, radius_m, cell)
     nx, ny = h.shape
     raw = np.zeros((nx, ny), dtype=bool)
@@ -226,7 +232,8 @@ def edge_mask_reference(
         # raw[i, j] |= h[i + di, j + dj] - h[i, j] > thr, over the cells whose neighbour exists.
         i0, i1 = max(0, -di), nx - max(0, di)
         j0, j1 = max(0, -dj), ny - max(0, dj)
-        raw[i0:i1, j0:j1] |= (h[i0 + di : i1 + di, j0 + dj : j1 + dj] - h[i0:i1, j0:j1]) > thr
+        rise = h[i0 + di : i1 + di, j0 + dj : j1 + dj] - h[i0:i1, j0:j1]
+        raw[i0:i1, j0:j1] |= rise > thresholds[di * di + dj * dj]
     mask = np.zeros((nx, ny), dtype=bool)
     for di in range(-rx, rx + 1):
         for dj in range(-ry, ry + 1):

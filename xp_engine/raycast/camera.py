@@ -159,7 +159,7 @@ class DepthCamera:
                 f"dtype {body_q.dtype.__name__}, shape {body_q.shape} on {body_q.device}"
             )
 
-    def _render_masked(self, body_q: wp.array, env_mask: wp.array, push_mode: int) -> None:
+    def _render_masked(self, body_q: wp.array, env_mask: wp.array, push_mode: int, post_process: bool = True) -> None:
         cfg, dev = self.cfg, self.device
         n, h, w = self._depth_m.shape
         if self._shape_count:
@@ -178,6 +178,8 @@ class DepthCamera:
             ],
             outputs=[self._depth_m], device=dev,
         )
+        if not post_process:
+            return
         source = self._depth_m
         if self._depth_noisy_m is not None:
             hole_m = cfg.far_m if cfg.dropout_reads_far else 0.0
@@ -201,14 +203,15 @@ class DepthCamera:
             outputs=[self._image, self._ring, self._policy_frame], device=dev,
         )
 
-    def render(self, body_q: wp.array) -> None:
-        """Render and post-process every env now into ``depth_m`` and ``image``; the ring is not touched.
+    def render(self, body_q: wp.array, *, post_process: bool = True) -> None:
+        """Render every env now into ``depth_m`` and (with ``post_process``) ``image``; the ring is not touched.
 
         Args:
             body_q: Body poses (p, q xyzw) [m], wp.transform [N * B], env-major (Newton's ``state.body_q``).
+            post_process: Also run artifacts and crop/clip/resize/normalise into ``image``.
         """
         self._check_body_q(body_q)
-        self._render_masked(body_q, self._all_envs, push_mode=0)
+        self._render_masked(body_q, self._all_envs, push_mode=0, post_process=post_process)
 
     def step(self, body_q: wp.array) -> None:
         """Advance every env's render schedule by one policy step; due envs render and push a frame.

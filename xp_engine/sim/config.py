@@ -44,9 +44,12 @@ class SimCfg:
     """Spacing of the default spawn grid when no spawn positions are given [m]."""
     contact_path: str = "mujoco"
     terrain_colliders: str = "all"
+    contact_gap_m: float = 0.005
+    """Contact detection gap [m]: pairs closer than this become (inactive) MuJoCo contacts. Newton's default 0.1 m
+    multiplies the contact count (a folded A1 leg has ~70 candidate contacts within 10 cm) and the solver cost."""
     friction: float = 1.0
     njmax: int = 160
-    nconmax: int = 64
+    nconmax: int = 48
     solver_iterations: int = 20
     ls_iterations: int = 10
     cone: str = "pyramidal"

@@ -108,6 +108,7 @@ class PhysicsCore:
         robot = newton.ModelBuilder()
         newton.solvers.SolverMuJoCo.register_custom_attributes(robot)
         robot.default_shape_cfg.mu = cfg.friction
+        robot.rigid_gap = cfg.contact_gap_m  # Newton's default (0.1 m) makes MuJoCo keep every contact within 10 cm
         _load_robot(robot, Path(cfg.robot_file) if cfg.robot_file else a1_urdf_path(), cfg)
         self.coords_per_env = robot.joint_coord_count
         self.dofs_per_env = robot.joint_dof_count
@@ -130,6 +131,7 @@ class PhysicsCore:
         self.effort_limit_nm = np.asarray(robot.joint_effort_limit[6:], dtype=np.float32)
 
         scene = newton.ModelBuilder()
+        scene.rigid_gap = cfg.contact_gap_m
         scene.replicate(robot, n)
         if terrain is None:
             scene.add_ground_plane(cfg=newton.ModelBuilder.ShapeConfig(mu=cfg.friction))

@@ -1,10 +1,13 @@
-"""Parkour task: physics-free torch pieces (maths, configs, rewards, goals, curriculum, delay, observations,
-randomization) that the VecEnv in ``env.py`` assembles.
+"""Parkour task: the physics-free torch pieces that the VecEnv in ``env.py`` assembles.
+
+``math`` (xyzw quaternions), ``config`` (TaskCfg, RewardScales, presets), ``rewards``, ``goals`` (waypoints,
+heading), ``curriculum``, ``delay`` (action latency), ``observations`` (layout, writers, history),
+``randomization``, ``terminations``, ``commands``, ``contacts``. Nothing is imported here, to keep imports light.
 
 Conventions shared by every module here:
 
 - Tensors are batched over ``N`` envs on one device; per-step functions never sync with the host (no
-  ``.item()``, ``.cpu()``, ``.nonzero()``, no Python branching on tensor data), so they can run inside a
+  item / cpu / nonzero calls, no Python branching on tensor data), so they can run inside a
   captured CUDA graph. Static Python branching on config values is fine.
 - Quaternions are ``(x, y, z, w)`` (Warp / Newton order). World frame is z up. Suffix ``_w`` = world frame,
   ``_b`` = base (trunk) frame.

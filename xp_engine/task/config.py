@@ -108,7 +108,7 @@ def _check_range(name: str, lo_hi: tuple[float, float], *, lo_min: float | None 
 
 def _steps(seconds: float, dt: float) -> int:
     # ceil with a tolerance, so 20 s / 0.02 s = 1000 and 0.1 s / 0.02 s = 5 despite float error.
-    return int(math.ceil(seconds / dt - 1e-9))
+    return math.ceil(seconds / dt - 1e-9)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -252,13 +252,17 @@ class TaskCfg:
                 raise ValueError(f"TaskCfg.{name} must be an int >= 0, got {getattr(self, name)!r}")
         _check_range("v_cmd_range_mps", self.v_cmd_range_mps)
         if self.v_cmd_range_mps[0] <= 0:
-            raise ValueError(f"TaskCfg.v_cmd_range_mps must be > 0 (tracking divides by v_cmd), got {self.v_cmd_range_mps}")
+            raise ValueError(
+                f"TaskCfg.v_cmd_range_mps must be > 0 (tracking divides by v_cmd), got {self.v_cmd_range_mps}"
+            )
         _check_range("friction_range", self.friction_range, lo_min=0.0)
         _check_range("added_mass_range_kg", self.added_mass_range_kg)
         _check_range("com_shift_range_m", self.com_shift_range_m)
         _check_range("motor_strength_range", self.motor_strength_range, lo_min=0.0)
         if self.policy_dt_s > self.episode_length_s:
-            raise ValueError(f"TaskCfg.policy_dt_s ({self.policy_dt_s}) exceeds episode_length_s ({self.episode_length_s})")
+            raise ValueError(
+                f"TaskCfg.policy_dt_s ({self.policy_dt_s}) exceeds episode_length_s ({self.episode_length_s})"
+            )
         if not (0.0 <= self.curriculum_demote_frac < self.curriculum_promote_frac):
             raise ValueError(
                 "TaskCfg.curriculum_demote_frac must satisfy 0 <= demote < promote, got "
@@ -281,7 +285,7 @@ class TaskCfg:
         if len(c) != 3 or abs(math.sqrt(sum(x * x for x in c)) - 1.0) > 1e-6:
             raise ValueError(f"TaskCfg.handstand_dir_w must be a unit 3-vector, got {c}")
         if not isinstance(self.rewards, RewardScales):
-            raise ValueError(f"TaskCfg.rewards must be a RewardScales, got {type(self.rewards).__name__}")
+            raise TypeError(f"TaskCfg.rewards must be a RewardScales, got {type(self.rewards).__name__}")
         if self.handstand and self.rewards.handstand <= 0:
             raise ValueError("TaskCfg.rewards.handstand must be > 0 when handstand=True")
         if not self.handstand and self.rewards.handstand != 0:

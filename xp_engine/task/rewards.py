@@ -49,7 +49,9 @@ _EPS = 1e-5
 
 
 # ----------------------------------------------------------------------------------------------- task rewards
-def tracking_goal_vel(target_pos_rel_w: torch.Tensor, base_lin_vel_w: torch.Tensor, v_cmd: torch.Tensor) -> torch.Tensor:
+def tracking_goal_vel(
+    target_pos_rel_w: torch.Tensor, base_lin_vel_w: torch.Tensor, v_cmd: torch.Tensor
+) -> torch.Tensor:
     """min(<d_hat, v_xy_w>, v_cmd) / (v_cmd + 1e-5), in (-inf, 1].
 
     Args:
@@ -298,9 +300,7 @@ REWARD_TERMS: tuple[RewardTerm, ...] = (
     RewardTerm("hip_pos", lambda i, dt: hip_pos(i.dof_pos, i.default_dof_pos)),
     RewardTerm("dof_error", lambda i, dt: dof_error(i.dof_pos, i.default_dof_pos)),
     RewardTerm("feet_stumble", lambda i, dt: feet_stumble(i.feet_contact_forces_w, i.stumble_ratio)),
-    RewardTerm(
-        "feet_edge", lambda i, dt: feet_edge(i.contact_filt, i.feet_on_edge, i.terrain_level, i.edge_min_level)
-    ),
+    RewardTerm("feet_edge", lambda i, dt: feet_edge(i.contact_filt, i.feet_on_edge, i.terrain_level, i.edge_min_level)),
     RewardTerm("handstand", lambda i, dt: handstand(i.base_quat_w, i.stylized_weight, i.handstand_dir_w)),
 )
 """Every term, in the column order of ``compute_rewards``'s ``out_terms``."""

@@ -9,8 +9,8 @@ The parameter ranges (functions of the difficulty ``d`` in [0, 1]) are those of 
 ``<kind>_ranges(d)`` function so tests and docs read the same numbers the generator uses. Lengths are drawn in
 whole cells as the reference does (``randint(round(lo / cell), round(hi / cell))``, upper bound excluded).
 Deliberate differences: obstacles are exactly ``round(size / cell)`` cells thick (the reference loses one cell of
-odd sizes with ``2 * (n // 2)``), out-of-range slices are clamped instead of wrapping, and every final goal is kept
-at least 0.5 m before the sub-terrain end.
+odd sizes with ``2 * (n // 2)``), out-of-range slices are clamped instead of wrapping, every final goal is kept
+at least 0.5 m before the sub-terrain end, and the roughness fades to zero on the tile rim.
 """
 
 from __future__ import annotations
@@ -451,7 +451,8 @@ def make_demo(rng: np.random.Generator, difficulty: float, cfg: TerrainCfg) -> S
 def add_roughness(rng: np.random.Generator, heights_m: np.ndarray, cfg: TerrainCfg) -> np.ndarray:
     """Heights plus random noise of amplitude h ~ U(roughness_m), bilinear from a ``roughness_cell_m`` grid.
 
-    Returns a new array (quantized to ``vertical_step_m``); |noise| <= h everywhere.
+    Returns a new array (quantized to ``vertical_step_m``); |noise| <= h everywhere and the noise is zero on the
+    tile rim (a deliberate difference from the reference, whose per-tile noise leaves steps at tile seams).
     """
     lo, hi = cfg.roughness_m
     amplitude = float(rng.uniform(lo, hi)) if hi > lo else lo
@@ -460,6 +461,10 @@ def add_roughness(rng: np.random.Generator, heights_m: np.ndarray, cfg: TerrainC
     ncx = max(2, int(length_m / cfg.roughness_cell_m))
     ncy = max(2, int(width_m / cfg.roughness_cell_m))
     coarse = rng.uniform(-amplitude, amplitude, size=(ncx, ncy))
+    # Zero on the rim: neighbouring tiles draw independent noise, and without this the seam between two tiles
+    # (or a tile and the flat border) could jump by 2h = 0.12 m, which the edge mask would report as an edge.
+    coarse[[0, -1], :] = 0.0
+    coarse[:, [0, -1]] = 0.0
 
     def weights(n_fine: int, n_coarse: int) -> tuple[np.ndarray, np.ndarray]:
         u = np.linspace(0.0, n_coarse - 1, n_fine)

@@ -1,0 +1,110 @@
+"""Raw physics throughput of the A1 batch: policy steps/s and physics steps/s, JSON out.
+
+The robots walk (a scripted in-place trot, or random joint targets) on flat ground or on the parkour map,
+spread over the courses. Warm-up (kernel compile, graph capture, first steps) is excluded and reported apart.
+Workload check: the fraction of robots still standing (trunk > 0.15 m above the ground under it, finite).
+
+    python benchmarks/physics.py --device cuda:0 --envs 1024 4096 8192 --terrain flat parkour --out physics.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from _common import Timer, device_info, write_json  # noqa: E402
+
+
+def spawn_on_map(terrain, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Spawn points along random courses of the map: x in the first 14 m of a sub-terrain, y near its centre."""
+    rows = rng.integers(0, terrain.num_rows, n)
+    cols = rng.integers(0, terrain.num_cols, n)
+    base = terrain.spawn_xyz_m[rows, cols].astype(np.float64)
+    xy = base[:, :2] + np.stack([rng.uniform(0.0, 14.0, n), rng.uniform(-0.3, 0.3, n)], axis=1)
+    z = terrain.height_at(xy)
+    return np.concatenate([xy, z[:, None]], axis=1)
+
+
+def run_case(args, n: int, terrain_kind: str) -> dict:
+    from xp_engine.sim import SimCfg
+    from xp_engine.sim.gaits import random_targets, trot_targets
+    from xp_engine.sim.physics import PhysicsCore
+
+    terrain, spawn = None, None
+    if terrain_kind == "parkour":
+        from xp_engine.terrain import generate_terrain
+        from xp_engine.terrain.config import default_terrain_cfg
+
+        terrain = generate_terrain(default_terrain_cfg())
+        spawn = spawn_on_map(terrain, n, np.random.default_rng(0))
+    cfg = SimCfg(num_envs=n, device=args.device, pd_mode=args.pd_mode, contact_path=args.contact_path,
+                 terrain_colliders=args.colliders, nconmax=args.nconmax, njmax=args.njmax)
+    t0 = time.perf_counter()
+    core = PhysicsCore(cfg, terrain=terrain, spawn_xyz_m=spawn)
+    build_s = time.perf_counter() - t0
+    default = core.reset_joint_pos.clone()
+    gen = torch.Generator(device=core.torch_device).manual_seed(0)
+
+    def act(k: int) -> None:
+        if args.actions == "trot":
+            trot_targets(k * cfg.policy_dt_s, default, out=core.joint_pos_target)
+        else:
+            random_targets(default, gen, out=core.joint_pos_target)
+
+    for k in range(args.warmup):
+        act(k)
+        core.step()
+    core.overflow_count.zero_()
+    with Timer(core.device) as tm:
+        for k in range(args.steps):
+            act(k)
+            core.step()
+    ground = 0.0 if terrain is None else torch.as_tensor(
+        terrain.height_at(core.root_pos_w[:, :2].cpu().numpy()), device=core.torch_device)
+    clearance = core.root_pos_w[:, 2] - ground
+    standing = torch.isfinite(clearance) & (clearance > 0.15)
+    rec = {
+        "bench": "physics", "num_envs": n, "terrain": terrain_kind, "actions": args.actions, "pd_mode": args.pd_mode,
+        "contact_path": args.contact_path, "colliders": args.colliders, "steps": args.steps,
+        "policy_steps_per_s": n * args.steps / tm.seconds,
+        "physics_steps_per_s": n * args.steps * cfg.decimation / tm.seconds,
+        "ms_per_policy_step": 1e3 * tm.seconds / args.steps, "build_and_warmup_s": build_s,
+        "standing_fraction": float(standing.float().mean()),
+        "overflow_substeps_per_env": float(core.overflow_count.float().mean()),
+    }
+    if rec["standing_fraction"] < 0.5:
+        rec["warning"] = "workload check failed: fewer than half the robots are standing"
+    del core
+    return rec
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--device", default=None)
+    p.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 8192])
+    p.add_argument("--terrain", nargs="+", default=["flat", "parkour"], choices=["flat", "parkour"])
+    p.add_argument("--actions", default="trot", choices=["trot", "random"])
+    p.add_argument("--pd-mode", default="torque", choices=["torque", "drive"])
+    p.add_argument("--contact-path", default="mujoco", choices=["mujoco", "newton"])
+    p.add_argument("--colliders", default="all", choices=["all", "feet_trunk", "feet"])
+    p.add_argument("--nconmax", type=int, default=48)
+    p.add_argument("--njmax", type=int, default=160)
+    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--warmup", type=int, default=20)
+    p.add_argument("--out", default=None)
+    args = p.parse_args()
+    from xp_engine.sim.physics import resolve_device
+
+    args.device = resolve_device(args.device)
+    records = [run_case(args, n, t) for t in args.terrain for n in args.envs]
+    write_json(records, device_info(args.device), args.out)
+
+
+if __name__ == "__main__":
+    main()
