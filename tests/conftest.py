@@ -1,8 +1,8 @@
 """Shared pytest fixtures: every Warp test runs on the CPU device and, when a GPU is present, on CUDA."""
 
-import os
 
-os.environ.setdefault("WARP_CACHE_PATH", os.path.join(os.path.expanduser("~"), ".cache", "xp_engine_warp"))
+
+
 
 import pytest
 import warp as wp

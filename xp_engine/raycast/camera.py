@@ -6,7 +6,8 @@ branching on device data, so the call can sit inside a captured CUDA graph:
 1. ``schedule_tick_kernel`` (N): the "is a render due" decision is made **on the device**, per env, from a step
    counter (``update_every`` steps, plus optional per-env jitter). One graph therefore serves every step; on
    steps where no env is due the render launch exits at once (a few tens of microseconds at 4096 envs).
-2. ``shape_poses_kernel`` (N, S), only with ``self_hits``: world poses of the robot's collision shapes.
+2. ``env_top_kernel`` (N): highest terrain within the camera's reach (from 8 x 8-cell block maxima), so rays skip
+   the empty space above it; ``shape_poses_kernel`` (N, S), only with ``self_hits``: world poses of the robot's collision shapes.
 3. ``render_depth_kernel`` (N, H, W): z-depth [m] of due envs against terrain columns (2-D DDA) and shapes.
 4. ``depth_artifacts_kernel`` (N, H, W), only when an artifact is enabled in the config.
 5. ``process_depth_kernel`` (N, OH, OW): crop, clip, bicubic resize, normalise, push into the ring, and copy the
@@ -33,6 +34,9 @@ import warp as wp
 from xp_engine.raycast import kernels
 from xp_engine.raycast.config import DepthCameraCfg, RobotShapes
 from xp_engine.terrain.map import TerrainMap
+
+BLOCK_CELLS = 8
+"""Cells per side of the height blocks whose maxima bound the terrain near each camera (0.4 m at 5 cm cells)."""
 
 
 def _pad_rows(values: np.ndarray, rows: int, dtype) -> np.ndarray:
@@ -64,6 +68,8 @@ class DepthCamera:
         bodies_per_env: int,
         *,
         pitch_rad: wp.array | None = None,
+        block_cells: int = BLOCK_CELLS,
+        two_level_dda: bool = True,
     ) -> None:
         """Allocate every buffer and upload the terrain once.
 
@@ -76,7 +82,11 @@ class DepthCamera:
             bodies_per_env: B, rows of ``body_q`` per env (env-major, body 0 = trunk carries the camera).
             pitch_rad: Optional caller-owned per-env pitch [rad], float32 [N], on ``device``; drawn from the
                 config range when omitted. Redrawn on reset when ``cfg.resample_pitch_on_reset``.
+            block_cells: Side of the height blocks [cells] whose maxima bound the terrain (per env and per block).
+            two_level_dda: Skip whole blocks that lie below the ray (two-level DDA); False walks every cell.
         """
+        if int(block_cells) != block_cells or block_cells < 1:
+            raise ValueError(f"block_cells must be a positive integer, got {block_cells!r}")
         if int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if int(bodies_per_env) != bodies_per_env or bodies_per_env < 1:
@@ -98,7 +108,13 @@ class DepthCamera:
         self._heights = wp.array(heights, dtype=float, device=dev)
         self._origin_xy_m = (float(terrain_map.origin_xy_m[0]), float(terrain_map.origin_xy_m[1]))
         self._inv_cell = 1.0 / float(terrain_map.cell_m)
-        self._top_m = float(heights.max())
+        self._block_cells = int(block_cells)
+        self._two_level = int(bool(two_level_dda))
+        self._block_top_m = wp.array(kernels.block_max_heights(heights, self._block_cells), dtype=float, device=dev)
+        self._env_top_m = wp.zeros(n, dtype=float, device=dev)
+        # Farthest xy reach of any ray: z-depth far times the longest pixel direction (a corner pixel), plus margin.
+        half_w, half_h = 0.5 * cfg.width / cfg.focal_px, 0.5 * cfg.height / cfg.focal_px
+        self._reach_m = cfg.far_m * math.sqrt(1.0 + half_w**2 + half_h**2) + float(terrain_map.cell_m)
 
         self._shape_count = shapes.count if cfg.self_hits else 0
         s = max(shapes.count, 1)  # keep arrays non-empty so kernel signatures stay fixed
@@ -162,6 +178,16 @@ class DepthCamera:
     def _render_masked(self, body_q: wp.array, env_mask: wp.array, push_mode: int, post_process: bool = True) -> None:
         cfg, dev = self.cfg, self.device
         n, h, w = self._depth_m.shape
+        mount = wp.vec3(*cfg.mount_pos_b)
+        origin_x, origin_y = self._origin_xy_m
+        wp.launch(
+            kernels.env_top_kernel, dim=n,
+            inputs=[
+                body_q, self.bodies_per_env, mount, self._reach_m, self._block_top_m, self._block_cells, origin_x,
+                origin_y, self._inv_cell,
+            ],
+            outputs=[self._env_top_m], device=dev,
+        )
         if self._shape_count:
             wp.launch(
                 kernels.shape_poses_kernel, dim=(n, self._shape_count),
@@ -171,10 +197,10 @@ class DepthCamera:
         wp.launch(
             kernels.render_depth_kernel, dim=(n, h, w),
             inputs=[
-                body_q, self.bodies_per_env, self._pitch_rad, env_mask, wp.vec3(*cfg.mount_pos_b), cfg.focal_px,
-                cfg.near_m, cfg.far_m, self._heights, self._origin_xy_m[0], self._origin_xy_m[1], self._inv_cell,
-                self._top_m, self._shape_count, self._shape_kind, self._shape_size, self._shape_bound,
-                self._shape_q_w, self._shape_ok,
+                body_q, self.bodies_per_env, self._pitch_rad, env_mask, mount, cfg.focal_px, cfg.near_m, cfg.far_m,
+                self._heights, origin_x, origin_y, self._inv_cell, self._block_top_m, self._block_cells,
+                self._two_level, self._env_top_m, self._shape_count, self._shape_kind, self._shape_size,
+                self._shape_bound, self._shape_q_w, self._shape_ok,
             ],
             outputs=[self._depth_m], device=dev,
         )

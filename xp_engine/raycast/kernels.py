@@ -184,6 +184,84 @@ def ray_terrain_columns(
     return -1.0
 
 
+@wp.func
+def ray_terrain_blocks(
+    heights_m: wp.array2d(dtype=float), block_top_m: wp.array2d(dtype=float), block_cells: int, origin_x_m: float,
+    origin_y_m: float, inv_cell: float, top_m: float, o: wp.vec3, d: wp.vec3, t_min: float, t_max: float,
+) -> float:
+    """Same result as ``ray_terrain_columns``, by a two-level DDA: blocks of ``block_cells`` x ``block_cells`` cells
+    whose maxima ``block_top_m`` stay below the ray over the block are skipped whole; the others run the cell DDA
+    on the ray's t-interval inside the block."""
+    bx = block_top_m.shape[0]
+    by = block_top_m.shape[1]
+    inv_block = inv_cell / float(block_cells)
+    # Block coordinates: block I spans cells [I * K, (I + 1) * K), i.e. gx / K in [I, I + 1).
+    gx0 = ((o[0] - origin_x_m) * inv_cell + 0.5) / float(block_cells)
+    gy0 = ((o[1] - origin_y_m) * inv_cell + 0.5) / float(block_cells)
+    dgx = d[0] * inv_block
+    dgy = d[1] * inv_block
+    t0 = t_min
+    t1 = t_max
+    oz = o[2]
+    dz = d[2]
+    if dz < 0.0:
+        if oz > top_m:
+            t0 = wp.max(t0, (top_m - oz) / dz)
+    elif dz > 0.0:
+        t1 = wp.min(t1, (top_m - oz) / dz)
+    elif oz > top_m:
+        return -1.0
+    if t0 > t1:
+        return -1.0
+    i = wp.clamp(int(wp.floor(gx0 + t0 * dgx)), 0, bx - 1)
+    j = wp.clamp(int(wp.floor(gy0 + t0 * dgy)), 0, by - 1)
+    step_i = int(0)
+    step_j = int(0)
+    t_next_x = float(_BIG)
+    t_next_y = float(_BIG)
+    dt_x = float(0.0)
+    dt_y = float(0.0)
+    if dgx > _DIR_EPS:
+        step_i = 1
+        t_next_x = (float(i + 1) - gx0) / dgx
+        dt_x = 1.0 / dgx
+    elif dgx < -_DIR_EPS:
+        step_i = -1
+        t_next_x = (float(i) - gx0) / dgx
+        dt_x = -1.0 / dgx
+    if dgy > _DIR_EPS:
+        step_j = 1
+        t_next_y = (float(j + 1) - gy0) / dgy
+        dt_y = 1.0 / dgy
+    elif dgy < -_DIR_EPS:
+        step_j = -1
+        t_next_y = (float(j) - gy0) / dgy
+        dt_y = -1.0 / dgy
+    t_enter = t0
+    for _step in range(bx + by + 2):
+        t_exit = wp.min(wp.min(t_next_x, t_next_y), t1)
+        block_top = block_top_m[i, j]
+        if oz + wp.min(t_enter * dz, t_exit * dz) <= block_top:
+            t = ray_terrain_columns(
+                heights_m, origin_x_m, origin_y_m, inv_cell, block_top, o, d, t_enter, t_exit
+            )
+            if t >= 0.0:
+                return t
+        if t_exit >= t1:
+            return -1.0
+        if t_next_x < t_next_y:
+            i += step_i
+            t_enter = t_next_x
+            t_next_x += dt_x
+        else:
+            j += step_j
+            t_enter = t_next_y
+            t_next_y += dt_y
+        if i < 0 or i >= bx or j < 0 or j >= by:
+            return -1.0
+    return -1.0
+
+
 def ray_terrain_columns_reference(
     heights_m: np.ndarray, origin_xy_m, cell_m: float, o: np.ndarray, d: np.ndarray, t_min: float, t_max: float
 ) -> float:
@@ -393,6 +471,52 @@ def ray_shape_local_reference(kind: int, o, d, size, t_max: float = 10.0, sample
 # ------------------------------------------------------------------------------------------------------------------
 
 
+def block_max_heights(heights_m: np.ndarray, block: int) -> np.ndarray:
+    """Max height [m] of each ``block`` x ``block`` group of cells, shape [ceil(nx / block), ceil(ny / block)]."""
+    nx, ny = heights_m.shape
+    bx, by = -(-nx // block), -(-ny // block)
+    padded = np.full((bx * block, by * block), -np.inf, np.float32)
+    padded[:nx, :ny] = heights_m
+    return padded.reshape(bx, block, by, block).max(axis=(1, 3))
+
+
+@wp.kernel
+def env_top_kernel(
+    body_q: wp.array(dtype=wp.transform),
+    bodies_per_env: int,
+    mount_pos_b: wp.vec3,
+    reach_m: float,
+    block_top_m: wp.array2d(dtype=float),
+    block_cells: int,
+    origin_x_m: float,
+    origin_y_m: float,
+    inv_cell: float,
+    env_top_m: wp.array(dtype=float),
+):
+    """Highest terrain [m] within ``reach_m`` (in x and y) of each env's camera, from block maxima, dim (N).
+
+    An upper bound, so clipping rays to the slab below it never loses a hit; it lets rays that look up or over
+    low ground skip most of their cells. A non-finite pose gives NaN (the render writes ``far`` for it anyway).
+    """
+    e = wp.tid()
+    cam = wp.transform_point(body_q[e * bodies_per_env], mount_pos_b)
+    bx = block_top_m.shape[0]
+    by = block_top_m.shape[1]
+    if not wp.isfinite(cam):
+        env_top_m[e] = wp.nan
+        return
+    scale = inv_cell / float(block_cells)
+    i0 = wp.clamp(int(wp.floor((cam[0] - reach_m - origin_x_m) * scale + 0.5 / float(block_cells))), 0, bx - 1)
+    i1 = wp.clamp(int(wp.floor((cam[0] + reach_m - origin_x_m) * scale + 0.5 / float(block_cells))), 0, bx - 1)
+    j0 = wp.clamp(int(wp.floor((cam[1] - reach_m - origin_y_m) * scale + 0.5 / float(block_cells))), 0, by - 1)
+    j1 = wp.clamp(int(wp.floor((cam[1] + reach_m - origin_y_m) * scale + 0.5 / float(block_cells))), 0, by - 1)
+    top = float(-_BIG)
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            top = wp.max(top, block_top_m[i, j])
+    env_top_m[e] = top
+
+
 @wp.kernel
 def shape_poses_kernel(
     body_q: wp.array(dtype=wp.transform),
@@ -425,7 +549,10 @@ def render_depth_kernel(
     origin_x_m: float,
     origin_y_m: float,
     inv_cell: float,
-    top_m: float,
+    block_top_m: wp.array2d(dtype=float),
+    block_cells: int,
+    two_level: int,
+    env_top_m: wp.array(dtype=float),
     shape_count: int,
     shape_kind: wp.array(dtype=int),
     shape_size: wp.array(dtype=wp.vec3),
@@ -436,7 +563,9 @@ def render_depth_kernel(
 ):
     """Z-depth [m] of every pixel of every masked env, dim (N, H, W), into ``depth_m`` [N, H, W].
 
-    ``shape_count`` = 0 renders the terrain only. Envs with ``env_mask[e] == 0`` are left untouched. A non-finite
+    ``env_top_m`` [N] bounds the terrain height within the camera's reach (``env_top_kernel``); rays are clipped to
+    the slab below it before the DDA starts. ``two_level`` != 0 traverses ``block_top_m`` blocks first
+    (``ray_terrain_blocks``), else cells only. ``shape_count`` = 0 renders the terrain only. Envs with ``env_mask[e] == 0`` are left untouched. A non-finite
     camera pose (diverged env) reads ``far_m`` everywhere.
     """
     e, row, col = wp.tid()
@@ -452,7 +581,13 @@ def render_depth_kernel(
         depth_m[e, row, col] = far_m
         return
     t_hit = far_m
-    t = ray_terrain_columns(heights_m, origin_x_m, origin_y_m, inv_cell, top_m, o, d, near_m, far_m)
+    t = float(-1.0)
+    if two_level != 0:
+        t = ray_terrain_blocks(
+            heights_m, block_top_m, block_cells, origin_x_m, origin_y_m, inv_cell, env_top_m[e], o, d, near_m, far_m
+        )
+    else:
+        t = ray_terrain_columns(heights_m, origin_x_m, origin_y_m, inv_cell, env_top_m[e], o, d, near_m, far_m)
     if t >= 0.0:
         t_hit = t
     dd = wp.dot(d, d)

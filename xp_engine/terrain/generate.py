@@ -49,10 +49,9 @@ def generate_terrain(cfg: TerrainCfg | None = None) -> TerrainMap:
     spawn = np.zeros((rows, cols, 3), dtype=np.float32)
     spawn[..., 0] = (np.arange(rows) * cfg.sub_length_m + SPAWN_X_M)[:, None]
     spawn[..., 1] = ((np.arange(cols) + 0.5) * cfg.sub_width_m)[None, :]
-    idx = np.rint((goals_xy - origin) / cfg.cell_m).astype(np.int64)
-    idx = np.clip(idx, 0, np.asarray(heights_m.shape) - 1)
-    goals = np.concatenate([goals_xy, heights_m[idx[..., 0], idx[..., 1]][..., None]], axis=-1).astype(np.float32)
-    return TerrainMap(
+    goals = np.zeros((rows, cols, cfg.num_goals, 3), dtype=np.float32)
+    goals[..., :2] = goals_xy
+    terrain_map = TerrainMap(
         heights_m=heights_m,
         cell_m=cfg.cell_m,
         origin_xy_m=origin,
@@ -63,3 +62,5 @@ def generate_terrain(cfg: TerrainCfg | None = None) -> TerrainMap:
         type_ids=type_ids,
         difficulty=difficulty,
     )
+    goals[..., 2] = terrain_map.height_at(goals[..., :2])  # the map's own nearest-cell rule, on the stored goals
+    return terrain_map

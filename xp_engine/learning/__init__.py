@@ -1,0 +1,1 @@
+"""Learning stage: the only package that imports rsl_rl (configs, runners, atomic checkpoints, export)."""

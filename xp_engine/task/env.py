@@ -1,0 +1,364 @@
+"""The parkour task as an rsl-rl-lib 5.5.1 VecEnv: Newton physics + Warp kernels + pure torch task functions.
+
+Observation groups (TensorDict, batch [N]); the teacher layout follows the reference (``observations.py``):
+
+| group        | dims | content                                                                  |
+|--------------|------|--------------------------------------------------------------------------|
+| ``policy``   | 583  | proprio (53) then history (10 x 53): what the deployed robot has          |
+| ``scandots`` | 132  | clip(base_z - 0.3 - h, -1, 1) on the 12 x 11 grid (yaw-aligned)            |
+| ``privileged`` | 38 | priv_explicit (9: 2 x base lin vel b, 6 zeros) then priv_latent (29)       |
+| ``teacher``  | 753  | [proprio 53 | scandots 132 | priv_explicit 9 | priv_latent 29 | history 530] |
+| ``critic``   | 753  | same tensor as ``teacher``                                                |
+
+Proprio index 8 carries the handstand style weight W (0 or 1) when the task has the stylized reward (the reference
+keeps indices 8:10 zero). ``step()`` issues no host synchronization: resets are masks, Python branches read only
+host counters and configs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import warp as wp
+from tensordict import TensorDict
+
+try:  # rsl-rl is the only consumer; keep the env importable without it for tooling
+    from rsl_rl.env import VecEnv
+except ImportError:  # pragma: no cover
+    VecEnv = object
+
+from xp_engine.kernels.common import upload_heights
+from xp_engine.kernels.edges import compute_edge_mask, feet_on_edge
+from xp_engine.kernels.scandots import ScandotGrid, noisy_elevation_map_noise, sample_scandots
+from xp_engine.sim.physics import PhysicsCore
+from xp_engine.task import goals as G
+from xp_engine.task import observations as O
+from xp_engine.task.commands import command_resample_due, resample_commands
+from xp_engine.task.contacts import update_foot_contacts
+from xp_engine.task.curriculum import assign_columns, initial_levels, update_levels
+from xp_engine.task.delay import ActionDelayBuffer, DelaySchedule
+from xp_engine.task.env_cfg import EnvCfg
+from xp_engine.task.math import euler_xyz_from_quat, projected_gravity_b, quat_rotate_inv
+from xp_engine.task.randomization import push_velocities, sample_domain_params
+from xp_engine.task.rewards import NUM_REWARD_TERMS, REWARD_TERM_NAMES, RewardInputs, compute_rewards
+from xp_engine.task.terminations import check_termination
+from xp_engine.terrain.generate import generate_terrain
+from xp_engine.terrain.map import TerrainMap, TerrainType
+
+STYLE_WEIGHT_INDEX = 8
+"""Proprio column that carries the handstand style weight W."""
+DIVERGED_VEL = 1.0e3
+"""A generalized velocity above this [m/s or rad/s] counts as a diverged env."""
+
+
+class ParkourEnv(VecEnv):
+    """N A1 robots on the parkour map; rsl-rl VecEnv with auto-reset inside ``step``."""
+
+    def __init__(self, cfg: EnvCfg, terrain: TerrainMap | None = None):
+        self.cfg = cfg
+        tc = self.task_cfg = cfg.task
+        self.terrain = terrain if terrain is not None else generate_terrain(cfg.terrain)
+        n = self.num_envs = cfg.sim.num_envs
+        self.num_actions = 12
+        self.max_episode_length = tc.max_episode_steps
+        self.step_dt = tc.policy_dt_s
+        tm = self.terrain
+
+        # Terrain assignment (host, build time): columns fixed per env, levels from the curriculum.
+        gen_cpu = torch.Generator().manual_seed(cfg.seed)
+        cols = assign_columns(n, tm.num_cols)
+        levels = initial_levels(n, min(tc.max_init_level, tm.num_rows - 1), generator=gen_cpu)
+        spawn = tm.spawn_xyz_m[levels.numpy(), cols.numpy()]
+        self.sim = PhysicsCore(cfg.sim, terrain=tm, spawn_xyz_m=spawn)
+        dev = self.device = self.sim.torch_device
+        self.gen = torch.Generator(device=dev).manual_seed(cfg.seed)
+        self.terrain_cols = cols.to(dev)
+        self.terrain_levels = levels.to(dev)
+        self.spawn_w = torch.as_tensor(tm.spawn_xyz_m, device=dev, dtype=torch.float32)
+        self.goals_table_w = torch.as_tensor(tm.goals_xyz_m, device=dev, dtype=torch.float32)
+        self.type_table = torch.as_tensor(tm.type_ids, device=dev, dtype=torch.long)
+        self.num_levels = tm.num_rows
+
+        # Warp kernels' buffers: heights, edge mask (once), scandots and feet-on-edge (every step).
+        wdev = self.sim.device
+        self._heights = upload_heights(tm.heights_m, device=wdev)
+        self._edge_mask = wp.zeros(tm.heights_m.shape, dtype=wp.bool, device=wdev)
+        compute_edge_mask(self._heights, tm.cell_m, self._edge_mask, mode=cfg.edge_mode)
+        self._on_edge = wp.zeros((n, 4), dtype=wp.bool, device=wdev)
+        self.feet_on_edge = wp.to_torch(self._on_edge)
+        self.scan_grid = ScandotGrid()
+        self._scan = wp.zeros((n, self.scan_grid.num_points), dtype=wp.float32, device=wdev)
+        self.scandots = wp.to_torch(self._scan)
+        jq = self.sim.state_0.joint_q
+        self._root_pose = wp.array(ptr=jq.ptr, shape=(n,), strides=(self.sim.coords_per_env * 4,),
+                                   dtype=wp.transform, device=wdev)
+        self._scan_noise = noisy_elevation_map_noise() if tc.noisy_scandots else None
+        self._scan_counter = wp.zeros(1, dtype=wp.int32, device=wdev)
+
+        # Domain randomization, drawn once per env (reference).
+        self.domain = sample_domain_params(n, tc, generator=self.gen, device=dev)
+        if tc.randomize_friction:
+            self.sim.set_friction(self.domain.friction)
+        self.sim.set_base_mass_com(self.domain.added_mass_kg if tc.randomize_base_mass else torch.zeros(n, device=dev),
+                                   self.domain.com_shift_m if tc.randomize_base_com else torch.zeros(n, 3, device=dev))
+        if tc.randomize_motor:
+            self.sim.set_gain_scales(self.domain.kp_strength, self.domain.kd_strength)
+
+        self._alloc_buffers()
+        self.extras: dict = {}
+        self.common_step_counter = 0
+        self.delay_schedule = DelaySchedule(tc.action_delay_steps, tc.delay_update_env_steps)
+        everyone = torch.ones(n, dtype=torch.bool, device=dev)
+        self._reset_envs(everyone, update_curriculum=False)
+        self._compute_observations(force_refresh=True)
+
+    # ----------------------------------------------------------------------------------------- buffers
+    def _alloc_buffers(self) -> None:
+        n, dev, tc = self.num_envs, self.device, self.task_cfg
+        f32 = dict(device=dev, dtype=torch.float32)
+        self.default_dof_pos = torch.tensor(self.sim.cfg.default_joint_pos_rad, **f32)
+        lower = self.sim.model.joint_limit_lower.numpy()[6:18]
+        upper = self.sim.model.joint_limit_upper.numpy()[6:18]
+        self.dof_lower, self.dof_upper = torch.tensor(lower, **f32), torch.tensor(upper, **f32)
+        self._episode_length = torch.zeros(n, device=dev, dtype=torch.long)
+        self.v_cmd = torch.zeros(n, **f32)
+        self.cur_goal_idx = torch.zeros(n, device=dev, dtype=torch.long)
+        self.reach_goal_timer = torch.zeros(n, device=dev, dtype=torch.long)
+        self.goals_w = torch.zeros(n, self.terrain.num_goals + 2, 3, **f32)
+        self.env_origin_w = torch.zeros(n, 3, **f32)
+        self.delta_yaw, self.delta_next_yaw = torch.zeros(n, **f32), torch.zeros(n, **f32)
+        self.style_weight = torch.zeros(n, **f32)
+        self.delay = ActionDelayBuffer(n, 12, tc.max_action_delay, device=dev)
+        self.actions = torch.zeros(n, 12, **f32)
+        self.last_actions = torch.zeros(n, 12, **f32)
+        self.last_dof_vel = torch.zeros(n, 12, **f32)
+        self.last_torques = torch.zeros(n, 12, **f32)
+        self.last_contact = torch.zeros(n, 4, device=dev, dtype=torch.bool)
+        self.contact_filt = torch.zeros(n, 4, device=dev, dtype=torch.bool)
+        self.history = O.HistoryBuffer(n, tc.history_len, O.PROPRIO_DIM, device=dev)
+        self.layout = O.obs_layout(blind=False, history_len=tc.history_len)
+        self.obs_buf = torch.zeros(n, self.layout.total, **f32)
+        self.policy_buf = torch.zeros(n, O.PROPRIO_DIM * (tc.history_len + 1), **f32)
+        self.rew_buf = torch.zeros(n, **f32)
+        self.reward_terms = torch.zeros(n, NUM_REWARD_TERMS, **f32)
+        self.episode_sums = torch.zeros(n, NUM_REWARD_TERMS, **f32)
+        self.last_episode_sums = torch.zeros(n, NUM_REWARD_TERMS, **f32)
+        self.last_goals_frac = torch.zeros(n, **f32)
+        self.last_fell = torch.zeros(n, **f32)
+        self.diverged_total = torch.zeros((), device=dev, dtype=torch.long)
+        body_names = self.sim.body_names
+        self.penalized_bodies = torch.tensor([("trunk" in b) or ("upper" in b) or ("lower" in b) for b in body_names],
+                                             device=dev)
+        self._calf_rows = torch.tensor(self.sim.foot_bodies, device=dev)
+        self._handstand_dir = torch.tensor(tc.handstand_dir_w, **f32)
+        self.rewards_cfg = tc.effective_rewards
+
+    # ----------------------------------------------------------------------------------- rsl-rl API
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        """Steps taken in the current episode, [N] int64 (assignment copies in place)."""
+        return self._episode_length
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self._episode_length.copy_(value)
+
+    def get_observations(self) -> TensorDict:
+        """Current observation groups (views of fixed buffers)."""
+        lay = self.layout
+        priv = self.obs_buf[:, lay.priv_explicit.start: lay.priv_latent.stop]
+        return TensorDict({"policy": self.policy_buf, "scandots": self.obs_buf[:, lay.scandots], "privileged": priv,
+                           "teacher": self.obs_buf, "critic": self.obs_buf}, batch_size=[self.num_envs])
+
+    def step(self, actions: torch.Tensor):
+        """One policy step.
+
+        1. clip the actions, push them into the delay buffer, write the delayed targets to the sim;
+        2. physics (one captured graph of ``decimation`` substeps), pushes on schedule;
+        3. state in base frame, foot contacts, feet on edges, waypoints;
+        4. terminations (incl. diverged envs), rewards;
+        5. masked reset of the ended envs (curriculum, spawn, randomized joints);
+        6. observations (heading and scandots at 10 Hz), history, extras.
+        """
+        tc, sim = self.task_cfg, self.sim
+        clipped = torch.clamp(actions, -tc.action_clip, tc.action_clip)
+        self.delay.push(clipped)
+        applied = self.delay.delayed(self.delay_schedule.delay_at(self.common_step_counter))
+        self.actions.copy_(applied)
+        torch.add(self.default_dof_pos, applied, alpha=tc.action_scale, out=sim.joint_pos_target)
+        sim.step()
+        self.common_step_counter += 1
+        self._episode_length += 1
+        due = command_resample_due(self._episode_length, tc.command_resample_steps)
+        resample_commands(self.v_cmd, due, tc.v_cmd_range_mps, generator=self.gen)
+        if tc.push_robots and self.common_step_counter % tc.push_interval_steps == 0:
+            sim.root_lin_vel_w[:, :2] = push_velocities(self.num_envs, tc, generator=self.gen, device=self.device)
+
+        st = self._state()
+        self.contact_filt = update_foot_contacts(sim.foot_force_w, self.last_contact, tc.contact_threshold_n)
+        feet_on_edge(self._edge_mask, self.terrain.origin_xy_m, self.terrain.cell_m, sim._foot_pos, self._on_edge)
+        gs = G.update_goals(self.goals_w, self.cur_goal_idx, self.reach_goal_timer, sim.root_pos_w,
+                            reach_radius_m=tc.goal_reach_radius_m, reach_delay_steps=tc.goal_reach_delay_steps)
+        self._goal_step = gs
+        target_yaw, next_target_yaw = G.target_yaws(gs.target_pos_rel_w, gs.next_target_pos_rel_w)
+        self._target_yaws = (target_yaw, next_target_yaw)
+
+        diverged = ~(torch.isfinite(sim.joint_q_all).all(dim=1) & torch.isfinite(sim.joint_qd_all).all(dim=1)
+                     & (sim.joint_qd_all.abs() < DIVERGED_VEL).all(dim=1))
+        reset, time_out = check_termination(st["roll"], st["pitch"], sim.root_pos_w[:, 2], self._episode_length,
+                                            gs.reached_last, max_episode_steps=tc.max_episode_steps,
+                                            max_roll_rad=tc.termination_roll_rad, max_pitch_rad=tc.termination_pitch_rad,
+                                            fall_height_m=tc.fall_height_m)
+        reset = reset | diverged
+        time_out = time_out & ~diverged
+        self._compute_rewards(st, target_yaw)
+        self.rew_buf.masked_fill_(diverged, 0.0)
+        self.diverged_total += diverged.sum()
+
+        self.last_actions.copy_(applied)
+        self.last_dof_vel.copy_(sim.joint_vel)
+        self.last_torques.copy_(sim.torque)
+        self._reset_envs(reset, update_curriculum=True, fell=reset & ~time_out)
+        self._compute_observations()
+        self.extras = {"time_outs": time_out, "log": self._log()}
+        return self.get_observations(), self.rew_buf, reset, self.extras
+
+    # ------------------------------------------------------------------------------------ internals
+    def _state(self) -> dict:
+        sim = self.sim
+        q = sim.root_quat_w
+        roll, pitch, yaw = euler_xyz_from_quat(q)
+        return {"quat": q, "roll": roll, "pitch": pitch, "yaw": yaw,
+                "lin_vel_b": quat_rotate_inv(q, sim.root_lin_vel_w), "ang_vel_b": quat_rotate_inv(q, sim.root_ang_vel_w),
+                "gravity_b": projected_gravity_b(q), "is_flat": self._is_flat()}
+
+    def _is_flat(self) -> torch.Tensor:
+        return self.type_table[self.terrain_levels, self.terrain_cols] == int(TerrainType.FLAT)
+
+    def _compute_rewards(self, st: dict, target_yaw: torch.Tensor) -> None:
+        tc, sim = self.task_cfg, self.sim
+        body_f = sim.body_force_w.clone()
+        body_f[:, self._calf_rows] -= sim.foot_force_w  # calf bodies carry the toe spheres: keep the shin's share
+        inputs = RewardInputs(
+            target_pos_rel_w=self._goal_step.target_pos_rel_w, target_yaw=target_yaw, yaw=st["yaw"], v_cmd=self.v_cmd,
+            base_lin_vel_w=sim.root_lin_vel_w, base_lin_vel_b=st["lin_vel_b"], base_ang_vel_b=st["ang_vel_b"],
+            projected_gravity_b=st["gravity_b"], is_flat=st["is_flat"], dof_pos=sim.joint_pos,
+            default_dof_pos=self.default_dof_pos, dof_vel=sim.joint_vel, last_dof_vel=self.last_dof_vel,
+            actions=self.actions, last_actions=self.last_actions, torques=sim.torque, last_torques=self.last_torques,
+            body_contact_forces_w=body_f, penalized_bodies=self.penalized_bodies, feet_contact_forces_w=sim.foot_force_w,
+            contact_filt=self.contact_filt, feet_on_edge=self.feet_on_edge, terrain_level=self.terrain_levels,
+            base_quat_w=st["quat"], stylized_weight=self.style_weight, handstand_dir_w=self._handstand_dir,
+            edge_min_level=tc.edge_penalty_min_level, collision_threshold_n=tc.collision_threshold_n,
+            stumble_ratio=tc.stumble_ratio, wrap_heading=tc.wrap_heading)
+        compute_rewards(inputs, self.rewards_cfg, tc.policy_dt_s, tc.only_positive_rewards,
+                        out_terms=self.reward_terms, out=self.rew_buf)
+        torch.nan_to_num_(self.rew_buf, nan=0.0, posinf=0.0, neginf=0.0)
+        torch.nan_to_num_(self.reward_terms, nan=0.0, posinf=0.0, neginf=0.0)
+        self.episode_sums += self.reward_terms
+
+    def _reset_envs(self, mask: torch.Tensor, *, update_curriculum: bool, fell: torch.Tensor | None = None) -> None:
+        """Reset the envs in ``mask`` ([N] bool) without host sync: every write is masked."""
+        tc, sim, n, dev = self.task_cfg, self.sim, self.num_envs, self.device
+        m1 = mask.view(-1, 1)
+        if update_curriculum:
+            dist = torch.linalg.vector_norm(sim.root_pos_w[:, :2] - self.env_origin_w[:, :2], dim=1)
+            new = update_levels(self.terrain_levels, torch.nan_to_num(dist, nan=0.0), self.v_cmd, tc.episode_length_s,
+                                mask, tc.curriculum_promote_frac, tc.curriculum_demote_frac, self.num_levels,
+                                generator=self.gen)
+            self.terrain_levels.copy_(new)
+            self.last_episode_sums.copy_(torch.where(m1, self.episode_sums, self.last_episode_sums))
+            goals_frac = self.cur_goal_idx.float() / float(self.terrain.num_goals - 1)
+            self.last_goals_frac.copy_(torch.where(mask, goals_frac, self.last_goals_frac))
+            if fell is not None:
+                self.last_fell.copy_(torch.where(mask, fell.float(), self.last_fell))
+        lv, cl = self.terrain_levels, self.terrain_cols
+        self.env_origin_w.copy_(torch.where(m1, self.spawn_w[lv, cl], self.env_origin_w))
+        self.goals_w.copy_(torch.where(mask.view(-1, 1, 1), G.pad_goals(self.goals_table_w[lv, cl]), self.goals_w))
+        # physics state
+        pose = sim.reset_root_pose
+        pose[:, :3] = torch.where(m1, self.env_origin_w + torch.tensor([0.0, 0.0, sim.cfg.init_height_m], device=dev),
+                                  pose[:, :3])
+        pose[:, 3:] = torch.where(m1, torch.tensor([0.0, 0.0, 0.0, 1.0], device=dev), pose[:, 3:])
+        sim.reset_root_vel.masked_fill_(m1, 0.0)
+        lo, hi = self.cfg.reset_joint_offset_rad
+        offset = lo + (hi - lo) * torch.rand(n, 12, generator=self.gen, device=dev)
+        q0 = torch.clamp(self.default_dof_pos + offset, self.dof_lower, self.dof_upper)
+        sim.reset_joint_pos.copy_(torch.where(m1, q0, sim.reset_joint_pos))
+        sim.reset_joint_vel.masked_fill_(m1, 0.0)
+        sim.reset_mask.copy_(mask)
+        sim.reset()
+        sim.reset_mask.zero_()
+        # task state
+        self._episode_length.masked_fill_(mask, 0)
+        G.reset_goals(mask, self.cur_goal_idx, self.reach_goal_timer)
+        resample_commands(self.v_cmd, mask, tc.v_cmd_range_mps, generator=self.gen)
+        if tc.handstand:
+            draw = (torch.rand(n, generator=self.gen, device=dev) < 0.5).float()
+            self.style_weight.copy_(torch.where(mask, draw, self.style_weight))
+        self.delay.reset(mask)
+        self.history.reset(mask)
+        for buf in (self.actions, self.last_actions, self.last_dof_vel, self.last_torques):
+            buf.masked_fill_(m1, 0.0)
+        self.last_contact.masked_fill_(m1, False)
+        self.episode_sums.masked_fill_(m1, 0.0)
+        self.delta_yaw.masked_fill_(mask, 0.0)
+        self.delta_next_yaw.masked_fill_(mask, 0.0)
+
+    def _compute_observations(self, force_refresh: bool = False) -> None:
+        tc, sim, lay = self.task_cfg, self.sim, self.layout
+        st = self._state()
+        if force_refresh:
+            gs = G.update_goals(self.goals_w, self.cur_goal_idx, self.reach_goal_timer, sim.root_pos_w,
+                                reach_radius_m=tc.goal_reach_radius_m, reach_delay_steps=tc.goal_reach_delay_steps)
+            self._target_yaws = G.target_yaws(gs.target_pos_rel_w, gs.next_target_pos_rel_w)
+        # reset envs need fresh goal directions this very step
+        rel = self.goals_w[:, 0, :2] - sim.root_pos_w[:, :2]
+        fresh = self._episode_length == 0
+        target_yaw, next_target_yaw = self._target_yaws
+        rel_next = self.goals_w[:, 1, :2] - sim.root_pos_w[:, :2]
+        ty0, nty0 = G.target_yaws(rel, rel_next)
+        target_yaw = torch.where(fresh, ty0, target_yaw)
+        next_target_yaw = torch.where(fresh, nty0, next_target_yaw)
+        every = tc.heading_update_every
+        refresh = force_refresh or self.common_step_counter % every == 0
+        if refresh:
+            G.held_heading_update(0, self.delta_yaw, self.delta_next_yaw, target_yaw, next_target_yaw, st["yaw"],
+                                  every=1, wrap=tc.wrap_heading)
+            sample_scandots(self._heights, self.terrain.origin_xy_m, self.terrain.cell_m, self._root_pose, self._scan,
+                            grid=self.scan_grid, noise=self._scan_noise, seed=self.cfg.seed, counter=self._scan_counter)
+        else:  # envs reset this step still get their heading at once
+            dy = target_yaw - st["yaw"]
+            dny = next_target_yaw - st["yaw"]
+            if tc.wrap_heading:
+                dy, dny = torch.remainder(dy + np.pi, 2 * np.pi) - np.pi, torch.remainder(dny + np.pi, 2 * np.pi) - np.pi
+            self.delta_yaw.copy_(torch.where(fresh, dy, self.delta_yaw))
+            self.delta_next_yaw.copy_(torch.where(fresh, dny, self.delta_next_yaw))
+        proprio = self.obs_buf[:, lay.proprio]
+        O.write_proprio(proprio, base_ang_vel_b=st["ang_vel_b"], roll=st["roll"], pitch=st["pitch"],
+                        delta_yaw=self.delta_yaw, delta_next_yaw=self.delta_next_yaw, v_cmd=self.v_cmd,
+                        is_flat=st["is_flat"], dof_pos=sim.joint_pos, default_dof_pos=self.default_dof_pos,
+                        dof_vel=sim.joint_vel, last_action=self.delay.latest(), contact_filt=self.contact_filt)
+        if tc.handstand:
+            proprio[:, STYLE_WEIGHT_INDEX] = self.style_weight
+        self.obs_buf[:, lay.scandots] = self.scandots
+        O.write_priv_explicit(self.obs_buf[:, lay.priv_explicit], st["lin_vel_b"])
+        d = self.domain
+        O.write_priv_latent(self.obs_buf[:, lay.priv_latent], added_mass_kg=d.added_mass_kg, com_shift_m=d.com_shift_m,
+                            friction=d.friction, kp_strength=d.kp_strength, kd_strength=d.kd_strength)
+        self.obs_buf[:, lay.history] = self.history.flat()
+        self.history.push(proprio)
+        self.history.fill(self._episode_length <= 1, proprio)
+        torch.nan_to_num_(self.obs_buf, nan=0.0, posinf=tc.obs_clip, neginf=-tc.obs_clip)
+        self.obs_buf.clamp_(-tc.obs_clip, tc.obs_clip)
+        self.policy_buf[:, : O.PROPRIO_DIM] = proprio
+        self.policy_buf[:, O.PROPRIO_DIM:] = self.obs_buf[:, lay.history]
+
+    def _log(self) -> dict:
+        logs = {f"Episode_Reward/{name}": self.last_episode_sums[:, k].mean()
+                for k, name in enumerate(REWARD_TERM_NAMES) if k < NUM_REWARD_TERMS}
+        logs["Curriculum/terrain_level"] = self.terrain_levels.float().mean()
+        logs["Episode/goals_reached_frac"] = self.last_goals_frac.mean()
+        logs["Episode/fell_frac"] = self.last_fell.mean()
+        logs["Sim/contact_overflow_substeps"] = self.sim.overflow_count.sum()
+        logs["Sim/diverged_resets"] = self.diverged_total.clone()
+        return logs

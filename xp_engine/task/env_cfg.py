@@ -1,0 +1,80 @@
+"""Composition of the stage configs into one environment config, with presets as functions."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from xp_engine.sim.config import SimCfg
+from xp_engine.task import config as task_presets
+from xp_engine.task.config import TaskCfg
+from xp_engine.terrain.config import TerrainCfg, default_terrain_cfg, small_terrain_cfg
+
+EDGE_MODES = ("x", "xy")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EnvCfg:
+    """Everything the parkour env needs: task numbers, physics, terrain, plus env-level switches."""
+
+    task: TaskCfg = field(default_factory=TaskCfg)
+    sim: SimCfg = field(default_factory=SimCfg)
+    terrain: TerrainCfg = field(default_factory=default_terrain_cfg)
+    edge_mode: str = "xy"
+    """Clearance edge mask: "x" (reference, jumps along x only) or "xy" (all sides and diagonals)."""
+    reset_joint_offset_rad: tuple[float, float] = (0.0, 0.9)
+    """Reset joint angles = default + U(lo, hi) per joint (the reference's positive-only offset), then clipped to
+    the joint limits."""
+    seed: int = 1
+    check_sync: bool = False
+    """Raise on any host synchronization inside ``step`` (CUDA only; torch's sync debug mode)."""
+
+    def __post_init__(self) -> None:
+        if self.edge_mode not in EDGE_MODES:
+            raise ValueError(f"EnvCfg.edge_mode must be one of {EDGE_MODES}, got {self.edge_mode!r}")
+        lo, hi = self.reset_joint_offset_rad
+        if not lo <= hi:
+            raise ValueError(f"EnvCfg.reset_joint_offset_rad must be (low, high) with low <= high, got {(lo, hi)}")
+        if abs(self.sim.policy_dt_s - self.task.policy_dt_s) > 1e-9:
+            raise ValueError(f"EnvCfg: sim policy dt ({self.sim.policy_dt_s} s = dt_s x decimation) must equal "
+                             f"task.policy_dt_s ({self.task.policy_dt_s} s)")
+
+
+def parkour_teacher(num_envs: int = 4096, device: str | None = None) -> EnvCfg:
+    """The reference teacher task on the full 10 x 40 parkour map."""
+    return EnvCfg(task=task_presets.parkour_teacher(), sim=SimCfg(num_envs=num_envs, device=device))
+
+
+def handstand(num_envs: int = 4096, device: str | None = None) -> EnvCfg:
+    """The paper's stylized handstand walking, trained blind."""
+    return EnvCfg(task=task_presets.handstand(), sim=SimCfg(num_envs=num_envs, device=device))
+
+
+def no_inner(num_envs: int = 4096, device: str | None = None) -> EnvCfg:
+    """Ablation NoInner: base-frame velocity tracking instead of the inner product."""
+    return EnvCfg(task=task_presets.no_inner(), sim=SimCfg(num_envs=num_envs, device=device))
+
+
+def no_clear(num_envs: int = 4096, device: str | None = None) -> EnvCfg:
+    """Ablation NoClear: no clearance (feet-on-edge) term."""
+    return EnvCfg(task=task_presets.no_clear(), sim=SimCfg(num_envs=num_envs, device=device))
+
+
+def noisy(num_envs: int = 4096, device: str | None = None) -> EnvCfg:
+    """Baseline Noisy: scandots with the elevation-map noise model."""
+    return EnvCfg(task=task_presets.noisy(), sim=SimCfg(num_envs=num_envs, device=device))
+
+
+def smoke(num_envs: int = 8, device: str | None = None) -> EnvCfg:
+    """A tiny map and short episodes: runs in seconds on a CPU."""
+    return EnvCfg(task=task_presets.smoke(), sim=SimCfg(num_envs=num_envs, device=device), terrain=small_terrain_cfg())
+
+
+ENV_PRESETS = {"parkour_teacher": parkour_teacher, "handstand": handstand, "no_inner": no_inner,
+               "no_clear": no_clear, "noisy": noisy, "smoke": smoke}
+"""Preset name -> function(num_envs, device) returning a fresh EnvCfg."""
+
+
+def with_overrides(cfg: EnvCfg, **sim_overrides) -> EnvCfg:
+    """Copy of ``cfg`` with SimCfg fields replaced (e.g. ``num_envs``, ``device``)."""
+    return dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, **sim_overrides))
