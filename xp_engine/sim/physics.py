@@ -104,6 +104,12 @@ class PhysicsCore:
         self.device = resolve_device(cfg.device)
         self.torch_device = torch.device("cpu" if self.device == "cpu" else self.device)
         n = self.num_envs = cfg.num_envs
+        if self.device.startswith("cuda"):
+            # One stream for Warp and torch: torch ops on the state views are ordered with the Warp launches and
+            # graph replays without any synchronization (torch's legacy default stream cannot be captured).
+            torch.cuda.set_device(self.torch_device)
+            torch.cuda.set_stream(torch.cuda.ExternalStream(wp.get_stream(self.device).cuda_stream,
+                                                            device=self.torch_device))
 
         robot = newton.ModelBuilder()
         newton.solvers.SolverMuJoCo.register_custom_attributes(robot)

@@ -10,7 +10,8 @@ The parameter ranges (functions of the difficulty ``d`` in [0, 1]) are those of 
 whole cells as the reference does (``randint(round(lo / cell), round(hi / cell))``, upper bound excluded).
 Deliberate differences: obstacles are exactly ``round(size / cell)`` cells thick (the reference loses one cell of
 odd sizes with ``2 * (n // 2)``), out-of-range slices are clamped instead of wrapping, every final goal is kept
-at least 0.5 m before the sub-terrain end, and the roughness fades to zero on the tile rim.
+at least 0.5 m before the sub-terrain end, the parkour goal 0 stays on the start platform when the first stone
+overlaps it, and the roughness fades to zero on the tile rim.
 """
 
 from __future__ import annotations
@@ -276,7 +277,8 @@ def _tilted_profile(g: _Cells, half_rise_m: float, width: int, sign: int) -> np.
 def make_parkour(rng: np.random.Generator, difficulty: float, cfg: TerrainCfg) -> SubTerrain:
     """Tilted stepping stones over a pit: ``num_goals - 2`` stones alternating left/right, then a long last stone.
 
-    Goals: the start platform end minus half a stone, each stone centre, and a final one two spacings further.
+    Goals: half a stone before the first stone (or the platform end), each stone centre, and a final one two
+    spacings further.
     """
     g, r = _Cells(rng, cfg), parkour_ranges(difficulty)
     n = cfg.num_goals - 2
@@ -305,6 +307,10 @@ def make_parkour(rng: np.random.Generator, difficulty: float, cfg: TerrainCfg) -
         g.fill(h, x - length // 2, x + length // 2, y - width // 2, y + width // 2,
                _tilted_profile(g, rise, 2 * (width // 2), sign))
         goals[i + 1] = (x, y)
+        if i == 0:
+            # The first stone may start up to 0.45 m inside the start platform; keep goal 0 half a stone before
+            # it on flat ground (the reference leaves it at platform end - stone / 2, possibly on the stone's edge).
+            goals[0, 0] = min(platform, x - length // 2) - stone_len // 2
         sign = -sign
     final_x = x + 2 * draw_step()
     h[max(x + last_len // 2 + int(math.floor(0.05 / g.hs + 1e-9)), 0):] = 0.0

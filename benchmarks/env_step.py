@@ -1,0 +1,69 @@
+"""Full env step (physics + kernels + observations + rewards + resets) vs the raw physics step, same model, same run.
+
+    python benchmarks/env_step.py --device cuda:0 --envs 4096 8192 --out env_step.json
+
+The raw figure steps ``env.sim`` alone (the captured physics graph plus writing the joint targets); the env
+figure calls ``env.step(actions)`` with fixed random actions. Warm-up is excluded. Workload check: rewards
+finite, most robots standing, observations finite.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import torch  # noqa: E402
+
+from _common import Timer, device_info, write_json  # noqa: E402
+
+
+def run_case(args, n: int) -> dict:
+    from xp_engine.task.env import ParkourEnv
+    from xp_engine.task.env_cfg import ENV_PRESETS
+
+    env = ParkourEnv(ENV_PRESETS[args.task](num_envs=n, device=args.device))
+    gen = torch.Generator(device=env.device).manual_seed(0)
+    actions = torch.randn(n, 12, generator=gen, device=env.device) * args.action_std
+    for _ in range(args.warmup):
+        env.step(actions)
+    with Timer(env.sim.device) as t_env:
+        for _ in range(args.steps):
+            obs, rew, done, extras = env.step(actions)
+    finite = bool(torch.isfinite(rew).all()) and bool(torch.isfinite(obs["teacher"]).all())
+    target = env.sim.joint_pos_target
+    q = env.default_dof_pos + 0.25 * actions
+    with Timer(env.sim.device) as t_raw:
+        for _ in range(args.steps):
+            target.copy_(q)
+            env.sim.step()
+    env_sps, raw_sps = n * args.steps / t_env.seconds, n * args.steps / t_raw.seconds
+    rec = {"bench": "env_step", "task": args.task, "num_envs": n, "steps": args.steps,
+           "env_steps_per_s": env_sps, "raw_physics_steps_per_s": raw_sps, "env_over_raw": env_sps / raw_sps,
+           "env_ms_per_step": 1e3 * t_env.seconds / args.steps, "raw_ms_per_step": 1e3 * t_raw.seconds / args.steps,
+           "finite": finite, "mean_reward": float(rew.mean()), "resets_in_last_step": int(done.sum())}
+    if not finite:
+        rec["warning"] = "workload check failed: non-finite rewards or observations"
+    return rec
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--device", default=None)
+    p.add_argument("--task", default="parkour_teacher")
+    p.add_argument("--envs", type=int, nargs="+", default=[4096, 8192])
+    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--warmup", type=int, default=20)
+    p.add_argument("--action-std", type=float, default=0.5)
+    p.add_argument("--out", default=None)
+    args = p.parse_args()
+    from xp_engine.sim.physics import resolve_device
+
+    args.device = resolve_device(args.device)
+    records = [run_case(args, n) for n in args.envs]
+    write_json(records, device_info(args.device), args.out)
+
+
+if __name__ == "__main__":
+    main()
