@@ -79,7 +79,7 @@ def torch_march_depth(
     a = ((0.5 * cfg.width - cols) / f)[None, None, :].expand(1, cfg.height, cfg.width)
     b = ((0.5 * cfg.height - rows) / f)[None, :, None].expand(1, cfg.height, cfg.width)
     mount = torch.tensor(cfg.mount_pos_b, device=dev, dtype=torch.float32)
-    steps = torch.arange(1, int(math.ceil(cfg.far_m / MARCH_STEP_M)) + 1, device=dev, dtype=torch.float32)
+    steps = torch.arange(1, math.ceil(cfg.far_m / MARCH_STEP_M) + 1, device=dev, dtype=torch.float32)
     steps = steps * MARCH_STEP_M
     nx, ny = heights.shape
     out = torch.empty(n, cfg.height, cfg.width, device=dev)
@@ -152,16 +152,26 @@ def bench_envs(n: int, terrain: TerrainMap, args, device: wp.context.Device, res
         results.append(row)
         print(json.dumps(row), flush=True)
 
+    def camera(self_hits: bool, two_level: bool = True) -> DepthCamera:
+        cam = DepthCamera(DepthCameraCfg(self_hits=self_hits), terrain, shapes, n, device, A1_BODIES_PER_ENV,
+                          block_cells=args.block_cells, two_level_dda=two_level)
+        cam.set_pitch(pitch_np)
+        return cam
+
     cams = {}
     for self_hits in (False, True):
-        cam = DepthCamera(DepthCameraCfg(self_hits=self_hits), terrain, shapes, n, device, A1_BODIES_PER_ENV)
-        cam.set_pitch(pitch_np)
-        cams[self_hits] = cam
+        cam = cams[self_hits] = camera(self_hits)
         name = "self_hits" if self_hits else "terrain_only"
         record(f"warp_dda_{name}_render+process", timer(captured(device, lambda c=cam: c.render(body_q))))
-        record(f"warp_dda_{name}_raycast_kernel", timer(captured(device, lambda c=cam: c.render(body_q, post_process=False))))
+        seconds = timer(captured(device, lambda c=cam: c.render(body_q, post_process=False)))
+        record(f"warp_dda_{name}_raycast_only", seconds)
+    flat = camera(False, two_level=False)
+    seconds = timer(captured(device, lambda: flat.render(body_q, post_process=False)))
+    record("warp_flat_dda_terrain_only_raycast_only", seconds,
+           note="cell DDA without block skipping (per-env height bound only)")
 
-    step_cam = DepthCamera(DepthCameraCfg(), terrain, shapes, n, device, A1_BODIES_PER_ENV)
+    step_cam = DepthCamera(DepthCameraCfg(), terrain, shapes, n, device, A1_BODIES_PER_ENV,
+                           block_cells=args.block_cells)
     step_cam.set_pitch(pitch_np)
     step_cam.reset(wp.ones(n, dtype=wp.bool, device=device), body_q)
     cycle = step_cam.cfg.update_every
@@ -235,6 +245,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--terrain", default="default", help="xp_engine.terrain.config.PRESETS key")
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--repeat", type=int, default=50)
+    parser.add_argument("--block-cells", type=int, default=8, help="height-block side [cells] of the two-level DDA")
     parser.add_argument("--mesh", action="store_true", help="also time wp.mesh_query_ray over the column mesh")
     parser.add_argument("--skip-torch", action="store_true", help="skip the torch baseline and its agreement check")
     parser.add_argument("--out", default="depth.json")
@@ -266,7 +277,8 @@ def main(argv: list[str] | None = None) -> None:
         "camera": {"width": DepthCameraCfg().width, "height": DepthCameraCfg().height,
                    "out_size": list(DepthCameraCfg().out_size), "far_m": DepthCameraCfg().far_m},
         "jit_s": jit_s,
-        "timing": "graph replay on CUDA, eager on CPU; warm-up excluded" if device.is_cuda else "eager; warm-up excluded",
+        "timing": "CUDA graph replay, warm-up excluded" if device.is_cuda else "eager launches, warm-up excluded",
+        "block_cells": args.block_cells,
         "results": results,
         "checks": checks,
     }

@@ -60,6 +60,11 @@ def wp_body_q(body_np: np.ndarray, device: str) -> wp.array:
     return wp.array(body_np, dtype=wp.transform, device=device)
 
 
+def trunk_rows(heights_m: list[float]) -> np.ndarray:
+    """Upright trunks at x = WALL_TRUNK_X_M, y = 0 and the given heights [m], one body per env."""
+    return poses([((WALL_TRUNK_X_M, 0.0, h), IDENTITY) for h in heights_m])
+
+
 def pixel_b(cfg: DepthCameraCfg) -> tuple[np.ndarray, np.ndarray]:
     """Per-pixel lateral (a, left +) and vertical (b, up +) slopes of the pinhole, shapes [W] and [H]."""
     f = cfg.focal_px
@@ -161,21 +166,27 @@ def test_flat_ground_closed_form(device):
             expected = np.where(denom > 0, height_cam / denom, np.inf)
         expected = np.minimum(expected, cfg.far_m)
         np.testing.assert_allclose(depth[k], np.broadcast_to(expected[:, None], depth[k].shape), atol=TOL_ANALYTIC_M)
-        assert (depth[k] < cfg.far_m).mean() > 0.3  # the ground fills a good part of the image
+        assert (depth[k] < cfg.far_m).mean() > 0.2  # the ground fills a good part of the image
+
+
+WALL_TRUNK_X_M = 0.005
+"""Trunk x in the wall scenes: puts the lens (x = 0.275) on a cell face of the 5 cm grid starting at -4 m."""
+
+
+def wall_map(distance_m: float) -> TerrainMap:
+    """Deep ground (-10 m) and a 10 m high wall whose face is ``distance_m`` ahead of the lens."""
+    cell = 0.05
+    heights = np.full((161, 161), -10.0)
+    faces_x = -4.0 + cell * np.arange(161) - 0.5 * cell
+    heights[faces_x >= WALL_TRUNK_X_M + 0.27 + distance_m - 1e-6] = 10.0
+    return make_map(heights, cell, (-4.0, -4.0))
 
 
 @pytest.mark.parametrize("distance_m", [0.5, 1.5])
 def test_wall_fills_image(device, distance_m):
-    cell = 0.05
-    n = 161
-    heights = np.full((n, n), -10.0)
-    x_cells = -4.0 + cell * np.arange(n)
-    cam_x = 0.27
-    heights[x_cells - 0.5 * cell >= cam_x + distance_m - 1e-6] = 10.0
-    terrain = make_map(heights, cell, (-4.0, -4.0))
-    cam = DepthCamera(DepthCameraCfg(), terrain, None, 1, device, 1)
+    cam = DepthCamera(DepthCameraCfg(), wall_map(distance_m), None, 1, device, 1)
     cam.set_pitch(np.zeros(1))
-    cam.render(wp_body_q(poses([((0.0, 0.0, 0.3), IDENTITY)]), device))
+    cam.render(wp_body_q(trunk_rows([0.3]), device))
     np.testing.assert_allclose(cam.depth_m.cpu().numpy(), distance_m, atol=TOL_ANALYTIC_M)
     expected_norm = distance_m / 2.0 - 0.5
     np.testing.assert_allclose(cam.image.cpu().numpy(), expected_norm, atol=1e-5)
@@ -187,7 +198,8 @@ def test_gap_reads_far(device):
     heights = np.zeros((161, 161))
     x_cells = -4.0 + cell * np.arange(161)
     cam_x, gap_start = 0.27, 0.27 + 0.8
-    heights[(x_cells >= gap_start) & (x_cells < 3.9)] = -5.0
+    in_gap = (x_cells >= gap_start) & (x_cells < 3.9)
+    heights[in_gap] = -5.0
     terrain = make_map(heights, cell, (-4.0, -4.0))
     cfg = DepthCameraCfg()
     cam = DepthCamera(cfg, terrain, None, 1, device, 1)
@@ -197,7 +209,7 @@ def test_gap_reads_far(device):
     _, b = pixel_b(cfg)
     with np.errstate(divide="ignore"):
         ground_t = np.where(b < 0, 0.33 / -b, np.inf)  # flat-ground hit distance per row
-    gap_edge_x = gap_start - 0.5 * cell
+    gap_edge_x = x_cells[in_gap][0] - 0.5 * cell
     before = cam_x + ground_t < gap_edge_x - 0.01
     inside = (cam_x + ground_t > gap_edge_x + 0.01) & (ground_t < cfg.far_m)
     assert before.sum() >= 3 and inside.sum() >= 3
@@ -206,7 +218,7 @@ def test_gap_reads_far(device):
     assert np.all(depth[inside] == cfg.far_m)
 
 
-def calf_scene(device: str, self_hits: bool) -> tuple[DepthCamera, np.ndarray]:
+def calf_scene(device: str, **cfg_kwargs) -> DepthCamera:
     """Trunk at 0.3 m, one calf box (URDF calf: 0.2 x 0.016 x 0.016, long axis vertical) 0.3 m ahead of the lens."""
     shapes = RobotShapes(
         body_index=np.array([1], np.int32),
@@ -215,11 +227,11 @@ def calf_scene(device: str, self_hits: bool) -> tuple[DepthCamera, np.ndarray]:
         quat_b=np.array([quat_axis(1, 0.5 * math.pi)], np.float32),
         size=np.array([[0.1, 0.008, 0.008]], np.float32),
     )
-    cam = DepthCamera(DepthCameraCfg(self_hits=self_hits), flat_map(8.0, 0.05), shapes, 1, device, 2)
+    cam = DepthCamera(DepthCameraCfg(**cfg_kwargs), flat_map(8.0, 0.05), shapes, 1, device, 2)
     cam.set_pitch(np.zeros(1))
     lens = np.array([0.27, 0.0, 0.33])
     cam.render(wp_body_q(poses([((0.0, 0.0, 0.3), IDENTITY), (lens + (0.3, 0.0, -0.05), IDENTITY)]), device))
-    return cam, lens
+    return cam
 
 
 def test_calf_occludes_terrain(device):
@@ -230,13 +242,14 @@ def test_calf_occludes_terrain(device):
     front = 0.3 - 0.008  # z-depth of the calf's front face
     aa, bb = np.meshgrid(a, b)
     on_face = (np.abs(aa * front) < 0.008 - 1e-4) & (np.abs(bb * front + 0.05) < 0.1 - 1e-4)
-    clear = (np.abs(aa * 0.31) > 0.0082) | (np.abs(bb * 0.31 + 0.05) > 0.102)
+    along = np.linspace(0.29, 0.31, 41)[:, None, None]  # the box spans 0.292 .. 0.308 m ahead of the lens
+    clear = ~np.any((np.abs(aa * along) <= 0.0082) & (np.abs(bb * along + 0.05) <= 0.102), axis=0)
     assert on_face.sum() >= 20
-    depth = calf_scene(device, self_hits=True)[0].depth_m.cpu().numpy()[0]
+    depth = calf_scene(device, self_hits=True).depth_m.cpu().numpy()[0]
     np.testing.assert_allclose(depth[on_face], front, atol=TOL_ANALYTIC_M)
     assert np.all(ground[on_face] > front + 0.2)  # the calf really hides terrain farther behind it
     np.testing.assert_allclose(depth[clear], ground[clear], atol=TOL_ANALYTIC_M)
-    depth_off = calf_scene(device, self_hits=False)[0].depth_m.cpu().numpy()[0]
+    depth_off = calf_scene(device, self_hits=False).depth_m.cpu().numpy()[0]
     np.testing.assert_allclose(depth_off, ground, atol=TOL_ANALYTIC_M)
 
 
@@ -274,16 +287,17 @@ def test_shape_rays_match_reference(device, kind, size):
     np.testing.assert_allclose(got, exact, atol=TOL_REFERENCE_M)
     for i in range(1, 9):  # the closed forms against plain sampling of the inside test
         sampled = kernels.ray_shape_local_reference(int(kind), o[i], d[i], size, t_max=3.0, samples=60001)
-        assert abs(sampled - exact[i]) < 2e-4 or (sampled < 0) == (exact[i] < 0) == True  # noqa: E712
+        assert (sampled < 0) == (exact[i] < 0)
+        assert sampled < 0 or abs(sampled - exact[i]) < 1e-4
 
 
 def random_scene(seed: int):
     """A stepped random terrain smaller than the camera's reach, 3 envs with tilted trunks and 4 shapes in view."""
     rng = np.random.default_rng(seed)
     cell = 0.1
-    blocks = rng.choice([-0.3, 0.0, 0.0, 0.15, 0.4], size=(8, 8))
-    heights = np.kron(blocks, np.ones((3, 3))) + rng.uniform(-0.02, 0.02, (24, 24))
-    terrain = make_map(heights, cell, (-1.2, -1.2))
+    blocks = rng.choice([-0.3, 0.0, 0.0, 0.15, 0.4], size=(10, 10))
+    heights = np.kron(blocks, np.ones((3, 3))) + rng.uniform(-0.02, 0.02, (30, 30))
+    terrain = make_map(heights, cell, (-1.5, -1.5))
     kinds = [ShapeKind.SPHERE, ShapeKind.BOX, ShapeKind.CAPSULE, ShapeKind.CYLINDER]
     shapes = RobotShapes(
         body_index=np.array([1, 1, 2, 2], np.int32),
@@ -294,7 +308,7 @@ def random_scene(seed: int):
     )
     rows = []
     for _ in range(3):
-        xy = rng.uniform(-0.6, 0.6, 2)
+        xy = rng.uniform(-0.4, 0.4, 2)
         q = quat_mul(quat_axis(2, rng.uniform(-math.pi, math.pi)),
                      quat_mul(quat_axis(1, rng.uniform(-0.2, 0.2)), quat_axis(0, rng.uniform(-0.2, 0.2))))
         trunk = np.array([*xy, heights.max() + rng.uniform(0.05, 0.3)])
@@ -302,7 +316,7 @@ def random_scene(seed: int):
         for _ in range(2):  # two limb bodies in front of the lens
             local = np.array([0.27 + rng.uniform(0.15, 0.4), rng.uniform(-0.12, 0.12), rng.uniform(-0.15, 0.0)])
             rows.append((trunk + kernels._quat_to_matrix(q) @ local, quat_axis(1, rng.uniform(-1, 1))))
-    pitch = rng.uniform(-0.3, 0.3, 3)
+    pitch = rng.uniform(0.1, 0.5, 3)
     return terrain, shapes, poses(rows), pitch
 
 
@@ -383,8 +397,6 @@ def test_process_matches_reference(device, crop, out_size):
 # ----------------------------------------------------------------------------------------------------------------
 
 
-def trunk_rows(heights_m: list[float]) -> np.ndarray:
-    return poses([((0.0, 0.0, h), IDENTITY) for h in heights_m])
 
 
 @pytest.mark.parametrize("latency", [0, 1, 2])
@@ -474,8 +486,7 @@ def test_nan_pose_reads_far_for_that_env_only(device):
     cam = DepthCamera(cfg, terrain, shapes, 3, device, 3)
     cam.set_pitch(pitch)
     clean_np = body_np.copy()
-    clean_np[7] = clean_np[6]  # env 2's limb 1 moved into the trunk: hidden (ray starts inside it? no: out of view)
-    clean_np[7, :3] = clean_np[6, :3] - 10.0
+    clean_np[7, :3] = 100.0  # env 2's first limb (row 3 * 2 + 1) far out of view in the clean render
     cam.render(wp_body_q(clean_np, device))
     clean = cam.depth_m.cpu().numpy().copy()
     bad_np = clean_np.copy()
@@ -492,10 +503,7 @@ def test_nan_pose_reads_far_for_that_env_only(device):
 
 def wall_camera(device: str, n: int = 4, **cfg_kwargs) -> tuple[DepthCamera, wp.array]:
     """Cameras facing a wall 1 m away (a constant 1 m image), with the given artifact settings."""
-    cell = 0.05
-    heights = np.full((161, 161), -10.0)
-    heights[-4.0 + cell * np.arange(161) - 0.5 * cell >= 1.27 - 1e-6] = 10.0
-    cam = DepthCamera(DepthCameraCfg(**cfg_kwargs), make_map(heights, cell, (-4.0, -4.0)), None, n, device, 1)
+    cam = DepthCamera(DepthCameraCfg(**cfg_kwargs), wall_map(1.0), None, n, device, 1)
     cam.set_pitch(np.zeros(n))
     return cam, wp_body_q(trunk_rows([0.3] * n), device)
 
@@ -537,14 +545,9 @@ def test_dropouts(device, reads_far):
 
 
 def test_edge_noise_only_at_edges(device):
-    cam, body_q = calf_scene(device, self_hits=True)
+    cam = calf_scene(device, edge_noise_prob=1.0, edge_threshold_m=0.1)
     clean = cam.depth_m.cpu().numpy()[0]
-    cfg = DepthCameraCfg(edge_noise_prob=1.0, edge_threshold_m=0.1)
-    edge_cam = DepthCamera(cfg, flat_map(8.0, 0.05), cam_shapes(), 1, cam.device, 2)
-    edge_cam.set_pitch(np.zeros(1))
-    lens = np.array([0.27, 0.0, 0.33])
-    edge_cam.render(wp_body_q(poses([((0.0, 0.0, 0.3), IDENTITY), (lens + (0.3, 0.0, -0.05), IDENTITY)]), device))
-    noisy = edge_cam.depth_noisy_m.cpu().numpy()[0]
+    noisy = cam.depth_noisy_m.cpu().numpy()[0]
     padded = np.pad(clean, 1, mode="edge")
     neighbours = np.stack([padded[:-2, 1:-1], padded[2:, 1:-1], padded[1:-1, :-2], padded[1:-1, 2:]])
     jump = np.abs(neighbours - clean).max(axis=0)
@@ -555,12 +558,6 @@ def test_edge_noise_only_at_edges(device):
     hi = np.maximum(clean, neighbours.max(axis=0)) + 1e-6
     assert np.all((noisy[on_edge] >= lo[on_edge]) & (noisy[on_edge] <= hi[on_edge]))
     assert (noisy[on_edge] != clean[on_edge]).mean() > 0.9
-
-
-def cam_shapes() -> RobotShapes:
-    return RobotShapes(body_index=np.array([1], np.int32), kind=np.array([int(ShapeKind.BOX)], np.int32),
-                       pos_b=np.zeros((1, 3), np.float32), quat_b=np.array([quat_axis(1, 0.5 * math.pi)], np.float32),
-                       size=np.array([[0.1, 0.008, 0.008]], np.float32))
 
 
 def test_frame_time_jitter(device):

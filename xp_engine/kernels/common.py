@@ -40,7 +40,7 @@ def check_cell(cell_m: float, name: str = "cell_m") -> float:
 def check_array(arr, name: str, dtype, shape: tuple[int, ...], device) -> None:
     """A caller-owned wp.array of the given dtype, shape and device."""
     if not isinstance(arr, wp.array):
-        raise ValueError(f"{name} must be a wp.array, got {type(arr)}")
+        raise ValueError(f"{name} must be a wp.array, got {type(arr)}")  # noqa: TRY004 (bad input: ValueError)
     if arr.dtype != dtype:
         raise ValueError(f"{name} must have dtype {dtype.__name__}, got {arr.dtype.__name__}")
     if tuple(arr.shape) != tuple(shape):

@@ -55,7 +55,7 @@ def _footprint(mode: str, radius_m: float, cell_m: float) -> tuple[int, int, flo
     if not (math.isfinite(radius_m) and radius_m >= 0):
         raise ValueError(f"radius_m must be a finite radius >= 0 [m], got {radius_m}")
     r_cells = radius_m / cell_m
-    rc = int(math.floor(r_cells + 1e-6))  # reference: int(0.05 / 0.05) = 1, int(0.05 / 0.1) = 0
+    rc = math.floor(r_cells + 1e-6)  # reference: int(0.05 / 0.05) = 1, int(0.05 / 0.1) = 0
     return rc, (rc if mode == "xy" else 0), r_cells * r_cells + 1e-6
 
 
@@ -105,15 +105,14 @@ def _make_edge_mask_kernel(mode: str):
         out: wp.array2d(dtype=wp.bool),
     ):
         i, j = wp.tid()
-        hit = bool(False)
+        hit = bool(False)  # noqa: UP018 (a Warp dynamic variable, assigned in the loop)
         for di in range(-rx, rx + 1):
             for dj in range(-ry, ry + 1):
                 ci = i + di
                 cj = j + dj
                 inside = ci >= 0 and ci < h.shape[0] and cj >= 0 and cj < h.shape[1]
-                if inside and float(di * di + dj * dj) <= r2:
-                    if raw_edge(h, ci, cj, thr, thr_diag):
-                        hit = True
+                if inside and float(di * di + dj * dj) <= r2 and raw_edge(h, ci, cj, thr, thr_diag):
+                    hit = True
         out[i, j] = hit
 
     return edge_mask_kernel

@@ -203,19 +203,19 @@ def _make_scandot_kernel(bilinear: bool, noisy: bool):
         # of round-off (visible in bilinear samples across 1 m jumps); the cost is a few FP64 ops per sample.
         px = x_min + x_step * wp.float64(p // y_count)
         py = y_min + y_step * wp.float64(p % y_count)
-        noise_h = float(0.0)
-        dropped = bool(False)
+        noise_h = float(0.0)  # noqa: UP018 (Warp dynamic variables, assigned under wp.static)
+        dropped = bool(False)  # noqa: UP018
         if wp.static(noisy):
             call = wp.rand_init(seed_points, counter[0])
-            rng = wp.rand_init(int(wp.randi(call)), e * out.shape[1] + p)
+            rng = wp.rand_init(wp.randi(call), e * out.shape[1] + p)
             px = px + wp.float64(xy_std * wp.randn(rng))
             py = py + wp.float64(xy_std * wp.randn(rng))
             noise_h = height_std * wp.randn(rng)
             dropped = wp.randf(rng) < dropout_prob
-            env_epoch = int(0)
+            env_epoch = int(0)  # noqa: UP018, RUF046
             if epoch.shape[0] > 0:
                 env_epoch = epoch[e]
-            env_rng = wp.rand_init(int(wp.randi(wp.rand_init(seed_env, env_epoch))), e)
+            env_rng = wp.rand_init(wp.randi(wp.rand_init(seed_env, env_epoch)), e)
             noise_h = noise_h + env_offset_std * wp.randn(env_rng)
         x_w = wp.float64(pos[0]) + cs[0] * px - cs[1] * py
         y_w = wp.float64(pos[1]) + cs[1] * px + cs[0] * py

@@ -7,7 +7,8 @@ branching on device data, so the call can sit inside a captured CUDA graph:
    counter (``update_every`` steps, plus optional per-env jitter). One graph therefore serves every step; on
    steps where no env is due the render launch exits at once (a few tens of microseconds at 4096 envs).
 2. ``env_top_kernel`` (N): highest terrain within the camera's reach (from 8 x 8-cell block maxima), so rays skip
-   the empty space above it; ``shape_poses_kernel`` (N, S), only with ``self_hits``: world poses of the robot's collision shapes.
+   the empty space above it; ``shape_poses_kernel`` (N, S), only with ``self_hits``: world poses of the robot's
+   collision shapes.
 3. ``render_depth_kernel`` (N, H, W): z-depth [m] of due envs against terrain columns (2-D DDA) and shapes.
 4. ``depth_artifacts_kernel`` (N, H, W), only when an artifact is enabled in the config.
 5. ``process_depth_kernel`` (N, OH, OW): crop, clip, bicubic resize, normalise, push into the ring, and copy the
@@ -94,7 +95,8 @@ class DepthCamera:
         shapes = robot_shapes if robot_shapes is not None else RobotShapes.empty()
         if shapes.count and int(np.max(shapes.body_index)) >= bodies_per_env:
             raise ValueError(
-                f"RobotShapes.body_index reaches {int(np.max(shapes.body_index))}, but bodies_per_env = {bodies_per_env}"
+                f"RobotShapes.body_index reaches {int(np.max(shapes.body_index))}, "
+                f"but bodies_per_env = {bodies_per_env}"
             )
         self.cfg = cfg
         self.num_envs = int(num_envs)

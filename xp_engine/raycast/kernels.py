@@ -323,8 +323,7 @@ def terrain_column_mesh(heights_m: np.ndarray, origin_xy_m, cell_m: float) -> tu
             y = y_edges[wj + 1]
             p0, p1 = np.stack([x_edges[wi], y], -1), np.stack([x_edges[wi + 1], y], -1)
         quad = np.stack(
-            [np.column_stack([p0, z0]), np.column_stack([p1, z0]), np.column_stack([p1, z1]), np.column_stack([p0, z1])],
-            1,
+            [np.column_stack(pair) for pair in ((p0, z0), (p1, z0), (p1, z1), (p0, z1))], 1
         ).reshape(-1, 3)
         qb = count + 4 * np.arange(wi.size)
         tris += [np.stack([qb, qb + 1, qb + 2], -1), np.stack([qb, qb + 2, qb + 3], -1)]
@@ -565,8 +564,8 @@ def render_depth_kernel(
 
     ``env_top_m`` [N] bounds the terrain height within the camera's reach (``env_top_kernel``); rays are clipped to
     the slab below it before the DDA starts. ``two_level`` != 0 traverses ``block_top_m`` blocks first
-    (``ray_terrain_blocks``), else cells only. ``shape_count`` = 0 renders the terrain only. Envs with ``env_mask[e] == 0`` are left untouched. A non-finite
-    camera pose (diverged env) reads ``far_m`` everywhere.
+    (``ray_terrain_blocks``), else cells only. ``shape_count`` = 0 renders the terrain only. Envs with
+    ``env_mask[e] == 0`` are left untouched. A non-finite camera pose (diverged env) reads ``far_m`` everywhere.
     """
     e, row, col = wp.tid()
     if env_mask[e] == 0:
@@ -769,9 +768,8 @@ def depth_artifacts_kernel(
             d = d + frac * (target - d)
     if noise_std_m > 0.0:
         d = d + noise_std_m * wp.randn(state)
-    if dropout_prob > 0.0:
-        if wp.randf(state) < dropout_prob:
-            d = hole_m
+    if dropout_prob > 0.0 and wp.randf(state) < dropout_prob:
+        d = hole_m
     out_depth_m[e, row, col] = d
 
 
@@ -823,6 +821,11 @@ def process_depth_kernel(
     ix = int(wp.floor(sx))
     fy = sy - float(iy)
     fx = sx - float(ix)
+    # Sum weighted differences to one tap: the weights sum to 1, and this keeps flat regions exactly flat in float32.
+    base = wp.clamp(
+        depth_m[e, crop_top + wp.clamp(iy, 0, crop_height - 1), crop_left + wp.clamp(ix, 0, crop_width - 1)],
+        near_m, far_m,
+    )
     acc = float(0.0)
     for m in range(4):
         wy = _cubic_weight(fy - float(m - 1))
@@ -831,7 +834,8 @@ def process_depth_kernel(
             for n in range(4):
                 wx = _cubic_weight(fx - float(n - 1))
                 x = crop_left + wp.clamp(ix + n - 1, 0, crop_width - 1)
-                acc += wy * wx * wp.clamp(depth_m[e, y, x], near_m, far_m)
+                acc += wy * wx * (wp.clamp(depth_m[e, y, x], near_m, far_m) - base)
+    acc += base
     value = wp.clamp((acc - near_m) / (far_m - near_m) - 0.5, -0.5, 0.5)
     image[e, oy, ox] = value
     ring_len = ring.shape[1]
@@ -857,7 +861,7 @@ def _cubic_weight_reference(x: np.ndarray) -> np.ndarray:
 
 def bicubic_resize_reference(image: np.ndarray, out_h: int, out_w: int) -> np.ndarray:
     """PyTorch-style bicubic resize (align_corners=False, A = -0.75, clamped taps): [N, H, W] -> [N, out_h, out_w]."""
-    n, h, w = image.shape
+    _, h, w = image.shape
 
     def weights(in_size: int, out_size: int) -> np.ndarray:
         mat = np.zeros((out_size, in_size))

@@ -27,7 +27,7 @@ def obstacle_course_map(cell_m: float = 0.05) -> TerrainMap:
 
     Lane k covers world y in [4k, 4k + 4); the grid spans x in [0, 8] m.
     """
-    nx, ny = int(round(8.0 / cell_m)) + 1, int(round(3 * LANE_WIDTH_M / cell_m)) + 1
+    nx, ny = round(8.0 / cell_m) + 1, round(3 * LANE_WIDTH_M / cell_m) + 1
     x = np.arange(nx)[:, None] * cell_m
     y = np.arange(ny)[None, :] * cell_m
     lane = np.minimum((y // LANE_WIDTH_M).astype(int), 2)
@@ -59,7 +59,8 @@ def preview_scene() -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
     stand = np.array([(-0.1, 0.8, -1.5), (0.1, 0.8, -1.5), (-0.1, 1.0, -1.5), (0.1, 1.0, -1.5)])
     joints[:4] = stand
     titles = [
-        "hurdle 0.3 m, 1.5 m ahead", "gap 0.6 m, 1.5 m ahead", "step 0.3 m, 1.5 m ahead", "step 1 m ahead, pitch +5 deg",
+        "hurdle 0.3 m, 1.5 m ahead", "gap 0.6 m, 1.5 m ahead", "step 0.3 m, 1.5 m ahead",
+        "step 1 m ahead, pitch +5 deg",
         "hurdle, FR leg raised (self hits)", "hurdle, FR leg raised, self hits off",
     ]
     x0 = OBSTACLE_X_M - 1.5

@@ -26,8 +26,6 @@ class EnvCfg:
     """Reset joint angles = default + U(lo, hi) per joint (the reference's positive-only offset), then clipped to
     the joint limits."""
     seed: int = 1
-    check_sync: bool = False
-    """Raise on any host synchronization inside ``step`` (CUDA only; torch's sync debug mode)."""
 
     def __post_init__(self) -> None:
         if self.edge_mode not in EDGE_MODES:

@@ -62,7 +62,7 @@ class TerrainCfg:
         for name in ("num_rows", "num_cols", "num_goals", "seed"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int):
-                raise ValueError(f"{name} must be an int, got {value!r}")
+                raise ValueError(f"{name} must be an int, got {value!r}")  # noqa: TRY004 (config errors: ValueError)
         if self.num_rows < 1:
             raise ValueError(f"num_rows must be >= 1, got {self.num_rows}")
         if self.num_cols < 1:
@@ -94,7 +94,9 @@ class TerrainCfg:
                 f"lateral_offset_m must be (lo, hi) with lo <= hi inside +-sub_width_m/2, got {self.lateral_offset_m}"
             )
         if not isinstance(self.proportions, Mapping):
-            raise ValueError(f"proportions must be a mapping terrain name -> weight, got {type(self.proportions)}")
+            raise ValueError(  # noqa: TRY004 (config errors are ValueError)
+                f"proportions must be a mapping terrain name -> weight, got {type(self.proportions)}"
+            )
         unknown = sorted(set(self.proportions) - set(TERRAIN_NAMES))
         if unknown:
             raise ValueError(f"proportions has unknown terrain type(s) {unknown}; known: {list(TERRAIN_NAMES)}")

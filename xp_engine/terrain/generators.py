@@ -213,10 +213,10 @@ class _Cells:
         self.vs = cfg.vertical_step_m
         self.nx, self.ny = cfg.sub_cells
         self.mid = self.ny // 2
-        self.pad = int(math.floor(PAD_WIDTH_M / self.hs + 1e-9))
+        self.pad = math.floor(PAD_WIDTH_M / self.hs + 1e-9)
 
     def cells(self, length_m: float) -> int:
-        return int(round(length_m / self.hs))
+        return round(length_m / self.hs)
 
     def draw_cells(self, lo_m: float, hi_m: float) -> int:
         """Integer cells in [round(lo / cell), round(hi / cell)) (the lower bound when the range is empty)."""
@@ -229,7 +229,7 @@ class _Cells:
     def draw_height(self, lo_m: float, hi_m: float) -> float:
         """Height in [lo, hi): whole vertical steps when quantized (the reference's randint in 5 mm units)."""
         if self.vs > 0:
-            lo, hi = int(round(lo_m / self.vs)), int(round(hi_m / self.vs))
+            lo, hi = round(lo_m / self.vs), round(hi_m / self.vs)
             return (int(self.rng.integers(lo, hi)) if hi > lo else lo) * self.vs
         return float(self.rng.uniform(lo_m, hi_m))
 
@@ -313,7 +313,7 @@ def make_parkour(rng: np.random.Generator, difficulty: float, cfg: TerrainCfg) -
             goals[0, 0] = min(platform, x - length // 2) - stone_len // 2
         sign = -sign
     final_x = x + 2 * draw_step()
-    h[max(x + last_len // 2 + int(math.floor(0.05 / g.hs + 1e-9)), 0):] = 0.0
+    h[max(x + last_len // 2 + math.floor(0.05 / g.hs + 1e-9), 0):] = 0.0
     goals[-1] = (final_x, g.mid)
     g.pad_edges(h)
     return SubTerrain(h, g.goals_m(goals))

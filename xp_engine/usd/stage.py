@@ -62,6 +62,12 @@ def _write_layer(layer: Sdf.Layer, path: str) -> None:
         raise OSError(f"USD could not write {path!r}")
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def save_stage(stage: Usd.Stage, out_path: str | os.PathLike) -> Path:
     """Write ``stage`` to ``out_path`` atomically: a temp file in the same folder, then ``os.replace``.
 
@@ -74,6 +80,7 @@ def save_stage(stage: Usd.Stage, out_path: str | os.PathLike) -> Path:
     os.close(fd)
     try:
         _write_layer(stage.GetRootLayer(), tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the file the usual permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

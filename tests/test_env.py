@@ -1,0 +1,141 @@
+"""The parkour VecEnv: observation layout, goal advance, NaN isolation, delay, no host sync, rsl-rl contract."""
+
+import re
+import pytest
+import torch
+
+from xp_engine.task import observations as O
+from xp_engine.task.env import ParkourEnv
+from xp_engine.task.env_cfg import smoke
+
+_ENVS = {}
+
+
+def env_for(device):
+    """One 4-env smoke env per device, shared by the tests of this file."""
+    if device not in _ENVS:
+        _ENVS[device] = ParkourEnv(smoke(num_envs=4, device=device))
+    env = _ENVS[device]
+    env._reset_envs(torch.ones(4, dtype=torch.bool, device=env.device), update_curriculum=False)
+    env._compute_observations(force_refresh=True)
+    return env
+
+
+def test_observation_groups_and_layout(device):
+    env = env_for(device)
+    obs = env.get_observations()
+    assert obs.batch_size == torch.Size([4])
+    assert obs["policy"].shape == (4, 53 + 530)
+    assert obs["scandots"].shape == (4, 132)
+    assert obs["privileged"].shape == (4, 9 + 29)
+    assert obs["teacher"].shape == (4, 753) and obs["critic"].shape == (4, 753)
+    lay = env.layout
+    assert (lay.proprio, lay.scandots, lay.priv_explicit, lay.priv_latent, lay.history) == (
+        slice(0, 53), slice(53, 185), slice(185, 194), slice(194, 223), slice(223, 753))
+    t = obs["teacher"]
+    # The policy group is proprio then history of the teacher layout; scandots are the kernel's output.
+    assert torch.equal(obs["policy"][:, :53], t[:, :53])
+    assert torch.equal(obs["policy"][:, 53:], t[:, 223:])
+    assert torch.equal(obs["scandots"], env.scandots)
+    # Standing robots at reset: v_cmd in range, parkour/flat flags exclusive, contacts +-0.5, zero columns zero.
+    p = t[:, :53]
+    assert torch.all((p[:, O.V_CMD] >= 0.3) & (p[:, O.V_CMD] <= 0.8))
+    assert torch.all(p[:, O.PARKOUR_FLAG] + p[:, O.FLAT_FLAG] == 1)
+    assert torch.all(p[:, 5] == 0) and torch.all(p[:, 8:10] == 0)
+    assert torch.all(p[:, O.CONTACT].abs() == 0.5)
+    # priv_explicit: 2 x base linear velocity, then 6 zeros; priv_latent: 4 mass params, friction, 24 strengths.
+    assert torch.all(t[:, 188:194] == 0)
+    assert torch.allclose(t[:, 198], env.domain.friction)
+    assert torch.allclose(t[:, 199:211], env.domain.kp_strength - 1)
+
+
+def test_step_contract_and_logs(device):
+    env = env_for(device)
+    obs, rew, dones, extras = env.step(torch.zeros(4, 12, device=env.device))
+    assert rew.shape == (4,) and dones.shape == (4,) and dones.dtype == torch.bool
+    assert extras["time_outs"].shape == (4,)
+    log = extras["log"]
+    for key in ("Curriculum/terrain_level", "Episode/goals_reached_frac", "Episode/fell_frac",
+                "Sim/contact_overflow_substeps", "Sim/diverged_resets", "Episode_Reward/tracking_goal_vel",
+                "Episode_Reward/feet_edge"):
+        assert key in log
+    assert torch.isfinite(rew).all() and torch.all(rew >= 0)  # only_positive_rewards
+    # rsl-rl reassigns the episode length buffer: the env copies in place, the tensor stays the same object.
+    buf = env.episode_length_buf
+    env.episode_length_buf = torch.full((4,), 7, device=env.device, dtype=torch.long)
+    assert env.episode_length_buf is buf and torch.all(buf == 7)
+    env.episode_length_buf = torch.zeros(4, device=env.device, dtype=torch.long)
+
+
+def test_forced_goal_arrival_advances_goal(device):
+    env = env_for(device)
+    zero = torch.zeros(4, 12, device=env.device)
+    env.step(zero)
+    # Put env 0's current goal right under its base: the reach timer counts, the index advances on the
+    # 7th step (the reference checks "timer > 5" before adding this step's count).
+    env.goals_w[0, 0, :2] = env.sim.root_pos_w[0, :2]
+    idx0 = env.cur_goal_idx.clone()
+    for k in range(7):
+        env.step(zero)
+        env.goals_w[0, 0, :2] = env.sim.root_pos_w[0, :2]
+        if k < 6:
+            assert int(env.cur_goal_idx[0]) == int(idx0[0])
+    assert int(env.cur_goal_idx[0]) == int(idx0[0]) + 1
+    assert torch.equal(env.cur_goal_idx[1:], idx0[1:])
+
+
+def test_nan_state_resets_only_that_env(device):
+    env = env_for(device)
+    zero = torch.zeros(4, 12, device=env.device)
+    for _ in range(3):
+        env.step(zero)
+    before = env.episode_length_buf.clone()
+    count0 = int(env.diverged_total)
+    env.sim.joint_qd_all[2, 7] = float("nan")
+    obs, rew, dones, extras = env.step(zero)
+    assert bool(dones[2]) and not bool(extras["time_outs"][2])
+    assert int(env.episode_length_buf[2]) == 0
+    for e in (0, 1, 3):
+        assert int(env.episode_length_buf[e]) == int(before[e]) + 1
+    assert int(env.diverged_total) == count0 + 1
+    assert torch.isfinite(rew).all() and torch.isfinite(obs["teacher"]).all()
+    assert torch.isfinite(env.sim.joint_qd_all).all()
+
+
+def test_delay_applies_previous_action(device):
+    env = env_for(device)
+    env.common_step_counter = env.task_cfg.delay_update_env_steps  # the schedule's 1-step delay is now active
+    a1 = torch.full((4, 12), 0.4, device=env.device)
+    a2 = torch.full((4, 12), -0.4, device=env.device)
+    env.step(a1)
+    env.step(a2)
+    # The sim tracks the action of one step ago; the observed last action is the newest policy output.
+    expected = env.default_dof_pos + 0.25 * a1
+    assert torch.allclose(env.sim.joint_pos_target, expected.expand(4, 12))
+    assert torch.allclose(env.obs_buf[:, O.LAST_ACTION], a2)
+    env.common_step_counter = 0
+
+
+def test_step_has_no_host_sync_calls():
+    """Nothing on the step path reads device data back: no .item(), .cpu(), .nonzero(), .numpy(), .tolist()."""
+    import inspect
+
+    methods = (ParkourEnv.step, ParkourEnv._state, ParkourEnv._is_flat, ParkourEnv._compute_rewards,
+               ParkourEnv._reset_envs, ParkourEnv._compute_observations, ParkourEnv._log, ParkourEnv.get_observations)
+    for fn in methods:
+        code = inspect.getsource(fn)
+        for pattern in (r"\.item\(", r"\.cpu\(", r"\.nonzero\(", r"\.numpy\(", r"\.tolist\(", r"\bif .*\.any\("):
+            assert not re.search(pattern, code), (fn.__name__, pattern)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_cuda_step_issues_no_sync():
+    env = env_for("cuda:0")
+    actions = torch.zeros(4, 12, device=env.device)
+    env.step(actions)
+    torch.cuda.set_sync_debug_mode("error")
+    try:
+        for _ in range(6):  # covers a 10 Hz heading/scandot refresh and a reset
+            env.step(actions)
+    finally:
+        torch.cuda.set_sync_debug_mode("default")
