@@ -2,14 +2,18 @@
 
     python benchmarks/depth.py --device cuda:0 --envs 1024 4096 8192 --out depth.json [--mesh]
 
-For each env count: A1s are placed on random sub-terrains of the map (default: the full default training map of
+For each env count, A1s stand on random sub-terrains of the map (default: the full default training map of
 ``generate_terrain``, 3800 x 3400 cells), heading forward, a quarter of them with a front leg raised into view.
-Timed: ``DepthCamera.render`` (ray cast + crop/clip/resize/normalise) captured in a CUDA graph on CUDA; the
-terrain-only raycast kernel alone; the same with self hits; ``step`` averaged over one render cycle; with
-``--mesh`` the ``wp.mesh_query_ray`` alternative over a BVH of the column mesh; and a batched torch fixed-step ray
-march over the height grid with the same rays (the baseline). Warm-up and JIT are excluded (JIT reported apart).
-Workload check: the terrain must be hit by a fair share of the rays, and the torch march must agree with the DDA
-on most pixels. Prints one JSON line per metric and writes everything to ``--out``.
+Timed, each as a CUDA-graph replay on CUDA (eager on CPU):
+- ``DepthCamera.render`` (raycast + crop/clip/resize/normalise) and the raycast alone, terrain-only and with self
+  hits (the two-level DDA, the default);
+- the cell DDA without block skipping (terrain-only), for comparison;
+- a full ``step`` cycle of k steps (one render, k - 1 idle steps);
+- with ``--mesh``: ``wp.mesh_query_ray`` over a BVH of the column mesh (the alternative representation);
+- a batched torch fixed-step ray march over the height grid with the same rays (the baseline).
+Warm-up and JIT are excluded (JIT reported apart). Workload check: the terrain must be hit by a fair share of the
+rays, and the torch march must agree with the DDA on most pixels. Prints one JSON line per metric and writes
+everything to ``--out``.
 """
 
 from __future__ import annotations
@@ -180,8 +184,9 @@ def bench_envs(n: int, terrain: TerrainMap, args, device: wp.context.Device, res
         for _ in range(cycle):
             step_cam.step(body_q)
 
-    seconds = timer(captured(device, step_cycle)) / cycle
-    record("warp_dda_self_hits_step_avg", seconds, note=f"mean over {cycle} steps, one render each cycle")
+    seconds = timer(captured(device, step_cycle))
+    record("warp_dda_self_hits_step_cycle", seconds, ms_per_step=1e3 * seconds / cycle,
+           note=f"{cycle} DepthCamera.step calls (one render, {cycle - 1} idle) in one graph; frames = one per env")
 
     depth_dda = cams[False].depth_m.clone()
     hit_frac = float((depth_dda < DepthCameraCfg().far_m - 1e-6).float().mean())
@@ -203,7 +208,7 @@ def bench_envs(n: int, terrain: TerrainMap, args, device: wp.context.Device, res
                       inputs=[body_q, A1_BODIES_PER_ENV, pitch_wp, wp.vec3(*cfg.mount_pos_b), cfg.focal_px, cfg.far_m,
                               mesh.id], outputs=[out], device=device)
 
-        record("warp_mesh_bvh_terrain_only_raycast_kernel", timer(captured(device, mesh_render)),
+        record("warp_mesh_bvh_terrain_only_raycast_only", timer(captured(device, mesh_render)),
                triangles=int(tris.shape[0]), bvh_build_s=build_s)
         diff = np.abs(out.numpy() - depth_dda.cpu().numpy())
         checks.append({"envs": n, "check": "mesh_matches_dda_frac_1mm", "value": float((diff < 1e-3).mean())})

@@ -159,6 +159,20 @@ def test_custom_grid(device):
     np.testing.assert_allclose(scan, expected, atol=TOL, rtol=0)
 
 
+def test_strided_pose_view(device):
+    # The env passes a strided view of the root coordinates (7 of 19 floats per env in joint_q); same result.
+    terrain = generate_terrain(small_terrain_cfg())
+    poses = _random_poses(np.random.default_rng(2), 16, terrain)
+    coords = np.zeros((16, 19), dtype=np.float32)
+    coords[:, :7] = poses
+    buf = wp.array(coords.ravel(), dtype=wp.float32, device=device)
+    view = wp.array(ptr=buf.ptr, shape=(16,), strides=(19 * 4,), dtype=wp.transform, device=device)
+    out = wp.empty((16, P), dtype=wp.float32, device=device)
+    sample_scandots(upload_heights(terrain.heights_m, device=device), terrain.origin_xy_m, terrain.cell_m, view, out)
+    contiguous = _scan(terrain.heights_m, poses, device, origin=terrain.origin_xy_m, cell=terrain.cell_m)
+    np.testing.assert_array_equal(out.numpy(), contiguous)
+
+
 def test_output_is_a_zero_copy_torch_view(device):
     torch = pytest.importorskip("torch")
     if device.startswith("cuda") and not torch.cuda.is_available():
