@@ -4,7 +4,7 @@ Layout (world frame [m], z up; time code k = the state after k policy steps, k =
     /World/Terrain/...                       the map (``terrain_usd``)
     /World/Robots/env_{i}                    Xform (identity), xp:sub_terrain = the tile it spawned on
         {link}                               Xform per body (trunk, FR_hip, ...): time-sampled translate + orient
-            {box|sphere|capsule|cylinder}_{s}   the link's collision shape s (Cube size 2 scaled by the half
+            {box|sphere|capsule|cylinder}_{s}   Newton collision shape s of the link (Cube size 2 scaled by the half
                                              extents; Capsule/Cylinder along local Z, height = 2 x half-height)
         trunk/depth_camera                   UsdGeom.Camera at the depth-camera mount, looking along trunk +x
 """
@@ -57,6 +57,8 @@ _ROW_BACK_M = 0.6
 class LinkShape:
     """One collision primitive of a link, in its body frame."""
 
+    index: int
+    """Newton shape index within one env (the prim is named ``{kind}_{index}``)."""
     body: int
     """Body index within one env (0 = trunk)."""
     kind: str
@@ -96,7 +98,7 @@ def link_shapes(core) -> list[LinkShape]:
         if int(geo[s]) not in _KIND_OF_GEO:
             raise ValueError(f"robot shape {s} on body {core.body_names[int(body[s])]!r} has Newton GeoType "
                              f"{int(geo[s])}; the USD export supports sphere, capsule, cylinder and box shapes")
-        shapes.append(LinkShape(body=int(body[s]), kind=_KIND_OF_GEO[int(geo[s])],
+        shapes.append(LinkShape(index=s, body=int(body[s]), kind=_KIND_OF_GEO[int(geo[s])],
                                 size_m=tuple(float(v) for v in scale[s]),
                                 pos_b=tuple(float(v) for v in xform[s, :3]),
                                 quat_b=tuple(float(v) for v in xform[s, 3:7])))
@@ -176,8 +178,8 @@ def _add_camera(stage: Usd.Stage, trunk_path: str, cfg: DepthCameraCfg) -> None:
     prim.CreateAttribute("xp:horizontal_fov_deg", Sdf.ValueTypeNames.Float, custom=True).Set(float(cfg.fov_deg))
 
 
-def _add_shape(stage: Usd.Stage, link_path: str, index: int, shape: LinkShape, color) -> None:
-    path = f"{link_path}/{shape.kind}_{index}"
+def _add_shape(stage: Usd.Stage, link_path: str, shape: LinkShape, color) -> None:
+    path = f"{link_path}/{shape.kind}_{shape.index}"
     r, hh = shape.size_m[0], shape.size_m[1]
     if shape.kind == "box":
         gprim = UsdGeom.Cube.Define(stage, path)
@@ -232,11 +234,11 @@ def add_robots(stage: Usd.Stage, poses: np.ndarray, shapes: list[LinkShape], bod
             link = UsdGeom.Xform.Define(stage, f"{env_path}/{name}")
             link.GetPrim().CreateAttribute("xp:body_index", Sdf.ValueTypeNames.Int, custom=True).Set(j)
             ops.append((i, j, link.AddTranslateOp(), link.AddOrientOp()))
-            for s, shape in enumerate(shapes):
+            for shape in shapes:
                 if shape.body == j:
                     color = _TRUNK_COLOR if j == 0 else (
                         _FOOT_COLOR if (shape.kind == "sphere" and j in foot_bodies) else _LINK_COLOR)
-                    _add_shape(stage, f"{env_path}/{name}", s, shape, color)
+                    _add_shape(stage, f"{env_path}/{name}", shape, color)
         _add_camera(stage, f"{env_path}/{body_names[0]}", camera_cfg)
     p = poses.astype(np.float64)
     with Sdf.ChangeBlock():
