@@ -2,7 +2,7 @@
 
 1. ``box``: A1s standing on a 0.5 m box top (5 cm heightfield) for 1.5 s: trunk clearance above the top, lowest
    toe centre relative to the top (a sinking toe reads below +0.02 m, its radius), overflowing substeps.
-2. ``step``: A1s trotting in place while a 40 N forward force on the trunk drags them over a sharp 0.2 m step
+2. ``step``: A1s trotting in place while a 60 N forward force on the trunk drags them over a sharp 0.2 m step
    (3 s): forward progress, the lowest toe clearance over the terrain under it (sink), whether every robot got
    its trunk past the edge (snag), overflowing substeps.
 
@@ -55,16 +55,22 @@ def run(path: str, kind: str, n: int, device: str, cell_m: float) -> dict:
     steps = 75 if kind == "box" else 150
     if kind == "step":  # forward drag: world force on the trunk COM through the free joint's generalized force
         jf = wp.to_torch(core.control.joint_f).view(n, core.dofs_per_env)
-        jf[:, 0] = 40.0
+        jf[:, 0] = 60.0
     x0 = core.root_pos_w[:, 0].clone()
     min_toe = torch.full((n,), 1e9, device=core.torch_device)
     t0 = time.perf_counter()
     for k in range(steps):
         if kind == "step":
-            trot_targets(k * core.cfg.policy_dt_s, default, out=core.joint_pos_target)
+            trot_targets(k * core.cfg.policy_dt_s, default, thigh_amp_rad=0.7, calf_amp_rad=1.1,
+                             out=core.joint_pos_target)
         core.step()
         feet = core.foot_pos_w
-        ground = torch.as_tensor(tm.height_at(feet[..., :2].cpu().numpy()), device=feet.device)
+        xy = feet[..., :2].cpu().numpy()
+        # conservative ground under a toe: the lowest of its cell and the 8 around it (a toe beside an edge is
+        # not "sunk" into the higher side)
+        ground = np.min([tm.height_at(xy + np.array([dx, dy]) * cell_m) for dx in (-1, 0, 1) for dy in (-1, 0, 1)],
+                        axis=0)
+        ground = torch.as_tensor(ground, device=feet.device)
         min_toe = torch.minimum(min_toe, (feet[..., 2] - ground).min(dim=1).values)
     wall = time.perf_counter() - t0
     rec = {"bench": "contact_paths", "contact_path": path, "case": kind, "cell_m": cell_m, "num_envs": n,
@@ -74,7 +80,8 @@ def run(path: str, kind: str, n: int, device: str, cell_m: float) -> dict:
         rec["trunk_above_top_m"] = [round(float(z) - 0.5, 4) for z in core.root_pos_w[:, 2]]
     else:
         rec["progress_m"] = [round(float(d), 3) for d in core.root_pos_w[:, 0] - x0]
-        rec["all_trunks_past_edge"] = bool(torch.all(core.root_pos_w[:, 0] > 0.35))
+        up = (core.root_pos_w[:, 0] > 0.35) & (core.root_pos_w[:, 2] > 0.2 + 0.15)
+        rec["climbed_fraction"] = float(up.float().mean())
         rec["trunk_height_over_top_m"] = [round(float(z) - 0.2, 3) for z in core.root_pos_w[:, 2]]
     return rec
 

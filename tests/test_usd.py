@@ -84,7 +84,11 @@ def test_terrain_mesh_matches_height_grid(tiny_map, tmp_path):
     assert subs["r0_c1_gap"].GetAttribute("xp:difficulty").Get() == pytest.approx(float(tiny_map.difficulty[0, 1]))
     goals = np.array(UsdGeom.Points(subs["r0_c1_gap"].GetChild("Waypoints")).GetPointsAttr().Get())
     np.testing.assert_allclose(goals, tiny_map.goals_xyz_m[0, 1], atol=1e-6)
+    assert len(mesh.GetDisplayColorPrimvar().Get()) == nx * ny
     assert validate_stage(stage) == []
+    by_type = Usd.Stage.Open(str(export_terrain(tiny_map, tmp_path / "by_type.usdc", color_by="type")))
+    assert len(UsdGeom.Mesh.Get(by_type, GROUND_PATH).GetDisplayColorPrimvar().Get()) == nx * ny
+    assert validate_stage(by_type) == []
 
 
 def test_rollout_stage_robots_links_and_timing(rollout):
@@ -133,9 +137,10 @@ def test_link_transform_at_time_t_equals_simulated_pose(rollout):
     np.testing.assert_allclose(cam.TransformDir(Gf.Vec3d(0, 0, -1)), trunk.TransformDir(Gf.Vec3d(1, 0, 0)), atol=1e-6)
     np.testing.assert_allclose(cam.TransformDir(Gf.Vec3d(0, 1, 0)), trunk.TransformDir(Gf.Vec3d(0, 0, 1)), atol=1e-6)
     camera = UsdGeom.Camera(stage.GetPrimAtPath(f"{ROBOTS_PATH}/env_0/trunk/depth_camera"))
-    hfov = 2 * math.degrees(math.atan(0.5 * camera.GetHorizontalApertureAttr().Get() / camera.GetFocalLengthAttr().Get()))
-    assert hfov == pytest.approx(87.0, abs=1e-4)
-    assert camera.GetVerticalApertureAttr().Get() / camera.GetHorizontalApertureAttr().Get() == pytest.approx(60 / 106)
+    h_aperture, focal = camera.GetHorizontalApertureAttr().Get(), camera.GetFocalLengthAttr().Get()
+    assert 2 * math.degrees(math.atan(0.5 * h_aperture / focal)) == pytest.approx(87.0, abs=1e-4)
+    assert camera.GetVerticalApertureAttr().Get() / h_aperture == pytest.approx(60 / 106)  # 106 x 60 px, square
+    assert tuple(camera.GetClippingRangeAttr().Get()) == pytest.approx((0.01, 2.0))
 
 
 def test_render_writes_png(rollout, tmp_path):
@@ -148,24 +153,24 @@ def test_render_writes_png(rollout, tmp_path):
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(num_envs=0), "num_envs must be an integer >= 1"),
-    (dict(seconds=0.0), "seconds must be a finite number > 0"),
-    (dict(seconds=0.001), "shorter than one policy step"),
-    (dict(actions="fly"), "unknown action source 'fly'"),
-    (dict(actions="checkpoint"), "needs a policy file"),
-    (dict(actions="checkpoint", checkpoint="/nonexistent/model.pt"), "does not exist"),
+    ({"num_envs": 0}, "num_envs must be an integer >= 1"),
+    ({"seconds": 0.0}, "seconds must be a finite number > 0"),
+    ({"seconds": 0.001}, "shorter than one policy step"),
+    ({"actions": "fly"}, "unknown action source 'fly'"),
+    ({"actions": "checkpoint"}, "needs a policy file"),
+    ({"actions": "checkpoint", "checkpoint": "/nonexistent/model.pt"}, "does not exist"),
 ])
 def test_rollout_bad_input_fails_before_simulating(tiny_map, tmp_path, kwargs, match):
-    args = dict(terrain_map=tiny_map, num_envs=2, seconds=0.1, device="cpu") | kwargs
+    args = {"terrain_map": tiny_map, "num_envs": 2, "seconds": 0.1, "device": "cpu"} | kwargs
     with pytest.raises(ValueError, match=match):
         export_rollout(tmp_path / "run.usda", **args)
     assert list(tmp_path.iterdir()) == []
 
 
-def test_checkpoint_source_says_training_is_missing(tiny_map, tmp_path):
+def test_checkpoint_source_says_no_policy_loader(tiny_map, tmp_path):
     ckpt = tmp_path / "model.pt"
     ckpt.write_bytes(b"")
-    with pytest.raises(ValueError, match="no training code yet"):
+    with pytest.raises(ValueError, match="no policy loader is registered"):
         export_rollout(tmp_path / "run.usda", terrain_map=tiny_map, num_envs=2, seconds=0.1, actions="checkpoint",
                        checkpoint=str(ckpt))
 

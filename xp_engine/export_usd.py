@@ -30,7 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--rollout", action="store_true", help="simulate robots on the map and export the rollout")
     parser.add_argument("--out", required=True, help="output file: .usda (text), .usdc or .usd (binary)")
     parser.add_argument("--seed", type=int, default=0, help="terrain seed (default 0)")
-    parser.add_argument("--small", action="store_true", help="the tiny 2 x 6 map (small_terrain_cfg) instead of 10 x 40")
+    parser.add_argument("--small", action="store_true",
+                        help="the tiny 2 x 6 map (small_terrain_cfg) instead of the 10 x 40 default")
     parser.add_argument("--color-by", choices=("height", "type"), default="height", help="terrain colouring")
     parser.add_argument("--envs", type=int, default=None, help=f"robots in the rollout (default {DEFAULT_ENVS})")
     parser.add_argument("--seconds", type=float, default=None,
@@ -68,10 +69,14 @@ def main(argv: list[str] | None = None) -> None:
 
             if envs < 1:
                 raise ValueError(f"--envs must be >= 1, got {envs}")
+            from xp_engine.sim.physics import resolve_device
+
+            resolve_device(args.device)
             cfg = SimCfg(num_envs=envs, device=args.device)
             rate_hz = 1.0 / cfg.policy_dt_s
             rollout_steps(seconds, cfg.policy_dt_s)
-            make_action_source(actions, SourceContext(sim_cfg=cfg, action_scale=ACTION_SCALE, checkpoint=args.checkpoint))
+            ctx = SourceContext(sim_cfg=cfg, action_scale=ACTION_SCALE, checkpoint=args.checkpoint)
+            make_action_source(actions, ctx)
     except ValueError as err:
         parser.error(str(err))
 

@@ -119,9 +119,15 @@ def render_stage(stage_path: str, out_path: str, *, time_code: float | None = No
     """Draw the stage at ``time_code`` to a PNG; returns the path.
 
     Args:
+        stage_path: Exported stage (.usda / .usdc / .usd).
+        out_path: PNG to write; its folder must exist.
+        time_code: Time code to draw; None = the stage's end time code.
         region: World (x0, x1, y0, y1) [m] of terrain to draw; None = the robots' extent plus ``margin_m``
             (the whole map if there are no robots).
-        elev_deg, azim_deg: matplotlib view angles [deg].
+        margin_m: Margin [m] around the robots when ``region`` is None.
+        elev_deg: matplotlib view elevation [deg].
+        azim_deg: matplotlib view azimuth [deg].
+        dpi: Output resolution [dots per inch] of the 10 x 6.5 inch figure.
     """
     import matplotlib
 

@@ -212,6 +212,7 @@ def add_robots(stage: Usd.Stage, poses: np.ndarray, shapes: list[LinkShape], bod
     """Author the robots under ``/World/Robots``: link Xforms with one time sample per row of ``poses``.
 
     Args:
+        stage: Stage from ``new_stage`` whose time codes cover 0 .. T.
         poses: Link poses per time code (position [m], quaternion xyzw), shape [T + 1, N, B, 7].
         shapes: The link primitives (same for every env).
         body_names: The B link names (prim names).
@@ -290,7 +291,7 @@ def export_rollout(out_path: str | os.PathLike, *, terrain_map: TerrainMap, num_
     path = check_out_path(out_path)
     num_envs = _check_count("num_envs", num_envs)
     if not isinstance(terrain_map, TerrainMap):
-        raise ValueError(f"terrain_map must be a TerrainMap, got {type(terrain_map).__name__}")
+        raise TypeError(f"terrain_map must be a TerrainMap, got {type(terrain_map).__name__}")
     base = sim_cfg or SimCfg()
     cfg = dataclasses.replace(base, num_envs=num_envs, device=base.device if device is None else device)
     num_steps = rollout_steps(seconds, cfg.policy_dt_s)

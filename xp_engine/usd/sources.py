@@ -6,9 +6,8 @@ A factory takes a ``SourceContext`` (known before the physics is built, so a bad
 ``core`` is the ``PhysicsCore``, whose state a policy source reads to build its observation.
 
 Registered now: ``"zero"`` (stand in the default pose), ``"trot"`` (the scripted in-place trot of
-``xp_engine.sim.gaits``), ``"checkpoint"`` (a trained policy: it raises until a policy loader is registered, because
-xp_engine has no training yet). The training code replaces it with
-``register_action_source("checkpoint", factory, replace=True)``.
+``xp_engine.sim.gaits``), ``"checkpoint"`` (a trained policy: it raises a clear error until the training code registers a policy loader
+with ``register_action_source("checkpoint", factory, replace=True)``).
 """
 
 from __future__ import annotations
@@ -68,12 +67,12 @@ def _trot_source(ctx: SourceContext) -> ActionSource:
 def _checkpoint_source(ctx: SourceContext) -> ActionSource:
     """A trained policy checkpoint: needs a policy loader, which the training code registers."""
     if ctx.checkpoint is None:
-        raise ValueError("action source 'checkpoint' needs a policy file: pass --checkpoint CKPT")
+        raise ValueError("action source 'checkpoint' needs a policy file: pass --checkpoint CKPT (checkpoint= in the API)")
     if not Path(ctx.checkpoint).is_file():
         raise ValueError(f"checkpoint {ctx.checkpoint!r} does not exist or is not a file")
     raise ValueError(
-        f"cannot play checkpoint {ctx.checkpoint!r}: xp_engine has no training code yet, so no policy loader is "
-        "registered for action source 'checkpoint' (the training module registers one with "
+        f"cannot play checkpoint {ctx.checkpoint!r}: no policy loader is registered for action source "
+        "'checkpoint' yet (the training code adds one with "
         "xp_engine.usd.sources.register_action_source('checkpoint', factory, replace=True)); "
         "use --actions zero or --actions trot"
     )
@@ -92,7 +91,7 @@ def register_action_source(name: str, factory: ActionSourceFactory, *, replace: 
     if not isinstance(name, str) or not name:
         raise ValueError(f"action source name must be a non-empty string, got {name!r}")
     if not callable(factory):
-        raise ValueError(f"action source {name!r}: factory must be callable, got {type(factory).__name__}")
+        raise TypeError(f"action source {name!r}: factory must be callable, got {type(factory).__name__}")
     if name in ACTION_SOURCES and not replace:
         raise ValueError(f"action source {name!r} is already registered; pass replace=True to override it")
     ACTION_SOURCES[name] = factory
