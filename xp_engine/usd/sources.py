@@ -6,8 +6,8 @@ A factory takes a ``SourceContext`` (known before the physics is built, so a bad
 ``core`` is the ``PhysicsCore``, whose state a policy source reads to build its observation.
 
 Registered now: ``"zero"`` (stand in the default pose), ``"trot"`` (the scripted in-place trot of
-``xp_engine.sim.gaits``), ``"checkpoint"`` (a trained policy: it raises a clear error until the training code registers a policy loader
-with ``register_action_source("checkpoint", factory, replace=True)``).
+``xp_engine.sim.gaits``), ``"checkpoint"`` (a trained policy: it raises a clear error until the training code
+registers a policy loader with ``register_action_source("checkpoint", factory, replace=True)``).
 """
 
 from __future__ import annotations
@@ -67,7 +67,8 @@ def _trot_source(ctx: SourceContext) -> ActionSource:
 def _checkpoint_source(ctx: SourceContext) -> ActionSource:
     """A trained policy checkpoint: needs a policy loader, which the training code registers."""
     if ctx.checkpoint is None:
-        raise ValueError("action source 'checkpoint' needs a policy file: pass --checkpoint CKPT (checkpoint= in the API)")
+        raise ValueError("action source 'checkpoint' needs a policy file: pass --checkpoint CKPT "
+                         "(checkpoint= in the API)")
     if not Path(ctx.checkpoint).is_file():
         raise ValueError(f"checkpoint {ctx.checkpoint!r} does not exist or is not a file")
     raise ValueError(
