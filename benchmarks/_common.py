@@ -54,10 +54,21 @@ class Timer:
         self.seconds = time.perf_counter() - self.t0
 
 
-def write_json(records: list[dict], header: dict, out: str | None) -> None:
+def write_json(records: list[dict], header: dict, out: str | None, print_records: bool = True) -> None:
     """Print one JSON line per record and write {header, records} to ``out`` when given."""
-    for r in records:
+    for r in records if print_records else ():
         print(json.dumps({**r, "device": header.get("gpu", header["device"])}), flush=True)
     if out:
         with open(out, "w") as f:
             json.dump({"header": header, "records": records}, f, indent=2)
+
+
+def run_cases(cases, header: dict, out: str | None) -> list[dict]:
+    """Run ``cases`` (zero-argument callables returning a record) one by one, printing each record as it is done
+    and rewriting ``out`` after each, so a run cut short keeps what it measured."""
+    records = []
+    for case in cases:
+        records.append(case())
+        write_json(records[-1:], header, None)
+        write_json(records, header, out, print_records=False)
+    return records

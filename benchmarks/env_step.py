@@ -16,14 +16,16 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import torch  # noqa: E402
 
-from _common import Timer, device_info, write_json  # noqa: E402
+from _common import Timer, device_info, run_cases  # noqa: E402
 
 
-def run_case(args, n: int) -> dict:
+def run_case(args, n: int, capture: bool) -> dict:
+    import dataclasses
+
     from xp_engine.task.env import ParkourEnv
     from xp_engine.task.env_cfg import ENV_PRESETS
 
-    env = ParkourEnv(ENV_PRESETS[args.task](num_envs=n, device=args.device))
+    env = ParkourEnv(dataclasses.replace(ENV_PRESETS[args.task](num_envs=n, device=args.device), capture_step=capture))
     gen = torch.Generator(device=env.device).manual_seed(0)
     actions = torch.randn(n, 12, generator=gen, device=env.device) * args.action_std
     for _ in range(args.warmup):
@@ -39,7 +41,10 @@ def run_case(args, n: int) -> dict:
             target.copy_(q)
             env.sim.step()
     env_sps, raw_sps = n * args.steps / t_env.seconds, n * args.steps / t_raw.seconds
+    graphs = env._graphs
     rec = {"bench": "env_step", "task": args.task, "num_envs": n, "steps": args.steps,
+           "step_graph": bool(graphs is not None and graphs.enabled),
+           "graph_replays": 0 if graphs is None else graphs.replays,
            "env_steps_per_s": env_sps, "raw_physics_steps_per_s": raw_sps, "env_over_raw": env_sps / raw_sps,
            "env_ms_per_step": 1e3 * t_env.seconds / args.steps, "raw_ms_per_step": 1e3 * t_raw.seconds / args.steps,
            "finite": finite, "mean_reward": float(rew.mean()), "resets_in_last_step": int(done.sum())}
@@ -56,13 +61,16 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--warmup", type=int, default=20)
     p.add_argument("--action-std", type=float, default=0.5)
+    p.add_argument("--eager-envs", type=int, nargs="*", default=[4096],
+                   help="also time the eager (uncaptured) step at these env counts")
     p.add_argument("--out", default=None)
     args = p.parse_args()
     from xp_engine.sim.physics import resolve_device
 
     args.device = resolve_device(args.device)
-    records = [run_case(args, n) for n in args.envs]
-    write_json(records, device_info(args.device), args.out)
+    cases = [(lambda n=n: run_case(args, n, True)) for n in args.envs]
+    cases += [(lambda n=n: run_case(args, n, False)) for n in args.eager_envs or ()]
+    run_cases(cases, device_info(args.device), args.out)
 
 
 if __name__ == "__main__":

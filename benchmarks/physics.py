@@ -18,7 +18,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from _common import Timer, device_info, write_json  # noqa: E402
+from _common import Timer, device_info, run_cases  # noqa: E402
 
 
 def spawn_on_map(terrain, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -102,8 +102,8 @@ def main() -> None:
     from xp_engine.sim.physics import resolve_device
 
     args.device = resolve_device(args.device)
-    records = [run_case(args, n, t) for t in args.terrain for n in args.envs]
-    write_json(records, device_info(args.device), args.out)
+    cases = [(lambda n=n, t=t: run_case(args, n, t)) for t in args.terrain for n in args.envs]
+    run_cases(cases, device_info(args.device), args.out)
 
 
 if __name__ == "__main__":

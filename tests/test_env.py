@@ -120,8 +120,11 @@ def test_step_has_no_host_sync_calls():
     """Nothing on the step path reads device data back: no .item(), .cpu(), .nonzero(), .numpy(), .tolist()."""
     import inspect
 
-    methods = (ParkourEnv.step, ParkourEnv._state, ParkourEnv._is_flat, ParkourEnv._compute_rewards,
-               ParkourEnv._reset_envs, ParkourEnv._compute_observations, ParkourEnv._log, ParkourEnv.get_observations)
+    from xp_engine.task.step_graph import StepGraphs
+
+    methods = (ParkourEnv.step, ParkourEnv._step_body, ParkourEnv._state, ParkourEnv._is_flat,
+               ParkourEnv._compute_rewards, ParkourEnv._reset_envs, ParkourEnv._compute_observations,
+               ParkourEnv._log_values, ParkourEnv.get_observations, StepGraphs.run)
     for fn in methods:
         code = inspect.getsource(fn)
         for pattern in (r"\.item\(", r"\.cpu\(", r"\.nonzero\(", r"\.numpy\(", r"\.tolist\(", r"\bif .*\.any\("):
@@ -132,10 +135,35 @@ def test_step_has_no_host_sync_calls():
 def test_cuda_step_issues_no_sync():
     env = env_for("cuda:0")
     actions = torch.zeros(4, 12, device=env.device)
-    env.step(actions)
+    for _ in range(12):  # warm-up and capture of both step graphs (with and without the 10 Hz refresh)
+        env.step(actions)
+    assert env._graphs is not None and env._graphs.enabled and len(env._graphs.graphs) == 2
+    replays = env._graphs.replays
     torch.cuda.set_sync_debug_mode("error")
     try:
         for _ in range(6):  # covers a 10 Hz heading/scandot refresh and a reset
             env.step(actions)
     finally:
         torch.cuda.set_sync_debug_mode("default")
+    assert env._graphs.replays == replays + 6
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_cuda_graph_step_matches_eager_step():
+    """The captured whole-step graph computes what the eager step computes (standing robots, no resets, so the
+    random stream does not enter)."""
+    import dataclasses
+
+    envs = [ParkourEnv(dataclasses.replace(smoke(num_envs=4, device="cuda:0"), reset_joint_offset_rad=(0.0, 0.0),
+                                           capture_step=graph)) for graph in (False, True)]
+    assert envs[0]._graphs is None and envs[1]._graphs is not None
+    actions = 0.1 * torch.ones(4, 12, device="cuda:0")
+    for k in range(15):
+        outs = [env.step(actions) for env in envs]
+        (o0, r0, d0, e0), (o1, r1, d1, e1) = outs
+        assert not d0.any() and not d1.any(), f"a standing robot was reset at step {k}"
+        torch.testing.assert_close(r1, r0, rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(o1["teacher"], o0["teacher"], rtol=1e-5, atol=1e-5)
+        for key, value in e0["log"].items():
+            torch.testing.assert_close(e1["log"][key], value, rtol=1e-5, atol=1e-6)
+    assert envs[1]._graphs.enabled and envs[1]._graphs.replays >= 10

@@ -54,6 +54,9 @@ class SimCfg:
     ls_iterations: int = 10
     cone: str = "pyramidal"
     use_cuda_graph: bool = True
+    print_overflow_warnings: bool = False
+    """Let mujoco_warp printf its capacity warnings from the device (off: overflows are counted in
+    ``PhysicsCore.overflow_count`` instead, without flooding the log)."""
     extra_solver_args: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:

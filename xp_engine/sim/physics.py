@@ -11,6 +11,8 @@ robot file's DFS order (for the packaged A1: FR, FL, RR, RL x (hip, thigh, calf)
 
 from __future__ import annotations
 
+import contextlib
+
 import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -157,6 +159,7 @@ class PhysicsCore:
         self._bind_views()
         self.use_graph = cfg.use_cuda_graph and wp.get_device(self.device).is_cuda
         self._step_graph = self._reset_graph = None
+        self._inline = False
         self.reset_mask[:] = True
         self.reset()
         self._simulate()  # warm-up: compiles kernels, allocates lazy solver buffers
@@ -213,6 +216,10 @@ class PhysicsCore:
                     use_mujoco_contacts=(cfg.contact_path == "mujoco"))
         args.update(cfg.extra_solver_args)
         self.solver = newton.solvers.SolverMuJoCo(self.model, **args)
+        mjw_model = getattr(self.solver, "mjw_model", None)
+        if mjw_model is not None and not cfg.print_overflow_warnings:
+            # overflows are counted on device (overflow_count); per-substep device printf would flood the log
+            mjw_model.opt.warn_overflow = 0
         self.state_0, self.state_1 = self.model.state(), self.model.state()
         self.control = self.model.control()
         rigid_max = self.solver.get_max_contact_count() if cfg.contact_path == "mujoco" else None
@@ -327,9 +334,20 @@ class PhysicsCore:
         self.foot_sensor.update(None, self.contacts, observables=self.obs_last)
         self.body_sensor.update(None, self.contacts, observables=self.obs_last)
 
+    @contextlib.contextmanager
+    def inline_launches(self):
+        """Within this context ``step`` and ``reset`` issue their kernels directly instead of replaying their
+        graphs, so that an enclosing capture (the env's whole-step graph) records them: a CUDA graph cannot be
+        launched on a stream that is being captured."""
+        saved, self._inline = self._inline, True
+        try:
+            yield self
+        finally:
+            self._inline = saved
+
     def step(self) -> None:
         """Advance one policy step: ``decimation`` substeps of PD + physics, then feet and contact sensors."""
-        if self._step_graph is not None:
+        if self._step_graph is not None and not self._inline:
             wp.capture_launch(self._step_graph)
         else:
             self._simulate()
@@ -349,7 +367,7 @@ class PhysicsCore:
 
     def reset(self) -> None:
         """Reset every env whose ``reset_mask`` entry is True to the ``reset_*`` buffers (others untouched)."""
-        if self._reset_graph is not None:
+        if self._reset_graph is not None and not self._inline:
             wp.capture_launch(self._reset_graph)
         else:
             self._reset_impl()

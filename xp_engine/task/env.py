@@ -41,6 +41,7 @@ from xp_engine.task.env_cfg import EnvCfg
 from xp_engine.task.math import euler_xyz_from_quat, projected_gravity_b, quat_rotate_inv
 from xp_engine.task.randomization import push_velocities, sample_domain_params
 from xp_engine.task.rewards import NUM_REWARD_TERMS, REWARD_TERM_NAMES, RewardInputs, compute_rewards
+from xp_engine.task.step_graph import StepGraphs
 from xp_engine.task.terminations import check_termination
 from xp_engine.terrain.generate import generate_terrain
 from xp_engine.terrain.map import TerrainMap, TerrainType
@@ -111,6 +112,10 @@ class ParkourEnv(VecEnv):
         everyone = torch.ones(n, dtype=torch.bool, device=dev)
         self._reset_envs(everyone, update_curriculum=False)
         self._compute_observations(force_refresh=True)
+        self._graphs = None
+        if cfg.capture_step and self.sim.device.startswith("cuda") and self.sim.cfg.use_cuda_graph:
+            self._graphs = StepGraphs(self._step_body, self.actions, self.sim.device, self.sim.inline_launches,
+                                      generator=self.gen)
 
     # ----------------------------------------------------------------------------------------- buffers
     def _alloc_buffers(self) -> None:
@@ -152,6 +157,14 @@ class ParkourEnv(VecEnv):
         self._calf_rows = torch.tensor(self.sim.foot_bodies, device=dev)
         self._handstand_dir = torch.tensor(tc.handstand_dir_w, **f32)
         self.rewards_cfg = tc.effective_rewards
+        self._spawn_offset_w = torch.tensor([0.0, 0.0, self.sim.cfg.init_height_m], **f32)
+        self._identity_quat = torch.tensor([0.0, 0.0, 0.0, 1.0], **f32)
+        self._delay_steps = torch.zeros((), device=dev, dtype=torch.int64)
+        """Action delay in force [policy steps], 0-dim (a device value so a captured step reads the current one)."""
+        self._delay_host = 0
+        self._log_names = ([f"Episode_Reward/{name}" for name in REWARD_TERM_NAMES[:NUM_REWARD_TERMS]]
+                           + ["Curriculum/terrain_level", "Episode/goals_reached_frac", "Episode/fell_frac",
+                              "Sim/contact_overflow_substeps", "Sim/diverged_resets"])
 
     # ----------------------------------------------------------------------------------- rsl-rl API
     @property
@@ -174,28 +187,50 @@ class ParkourEnv(VecEnv):
         """One policy step.
 
         1. clip the actions, push them into the delay buffer, write the delayed targets to the sim;
-        2. physics (one captured graph of ``decimation`` substeps), pushes on schedule;
+        2. physics (``decimation`` substeps), pushes on schedule;
         3. state in base frame, foot contacts, feet on edges, waypoints;
         4. terminations (incl. diverged envs), rewards;
         5. masked reset of the ended envs (curriculum, spawn, randomized joints);
         6. observations (heading and scandots at 10 Hz), history, extras.
+
+        On CUDA with ``EnvCfg.capture_step`` the whole step is one replayed CUDA graph per combination of the
+        host-side flags (push this step, heading refresh this step); see ``step_graph.py``.
         """
+        tc = self.task_cfg
+        delay = self.delay_schedule.delay_at(self.common_step_counter)
+        if delay != self._delay_host:
+            self._delay_host = delay
+            self._delay_steps.fill_(delay)
+        counter = self.common_step_counter + 1
+        key = (bool(tc.push_robots and counter % tc.push_interval_steps == 0), counter % tc.heading_update_every == 0)
+        if self._graphs is not None:
+            (reset, time_out, log_vec), replayed = self._graphs.run(key, actions)
+            if replayed:  # graph outputs are overwritten by the next replay: hand out a copy of the log values
+                log_vec = log_vec.clone()
+        else:
+            reset, time_out, log_vec = self._step_body(actions, *key)
+        self.common_step_counter = counter
+        self.extras = {"time_outs": time_out, "log": dict(zip(self._log_names, log_vec.unbind(0)))}
+        return self.get_observations(), self.rew_buf, reset, self.extras
+
+    def _step_body(self, actions: torch.Tensor, push_now: bool, refresh: bool):
+        """The device work of one step (eager or under capture); returns (reset [N] bool, time_out [N] bool,
+        log values [L])."""
         tc, sim = self.task_cfg, self.sim
         clipped = torch.clamp(actions, -tc.action_clip, tc.action_clip)
         self.delay.push(clipped)
-        applied = self.delay.delayed(self.delay_schedule.delay_at(self.common_step_counter))
+        applied = self.delay.delayed(self._delay_steps)
         self.actions.copy_(applied)
         torch.add(self.default_dof_pos, applied, alpha=tc.action_scale, out=sim.joint_pos_target)
         sim.step()
-        self.common_step_counter += 1
         self._episode_length += 1
         due = command_resample_due(self._episode_length, tc.command_resample_steps)
         resample_commands(self.v_cmd, due, tc.v_cmd_range_mps, generator=self.gen)
-        if tc.push_robots and self.common_step_counter % tc.push_interval_steps == 0:
+        if push_now:
             sim.root_lin_vel_w[:, :2] = push_velocities(self.num_envs, tc, generator=self.gen, device=self.device)
 
         st = self._state()
-        self.contact_filt = update_foot_contacts(sim.foot_force_w, self.last_contact, tc.contact_threshold_n)
+        self.contact_filt.copy_(update_foot_contacts(sim.foot_force_w, self.last_contact, tc.contact_threshold_n))
         feet_on_edge(self._edge_mask, self.terrain.origin_xy_m, self.terrain.cell_m, sim._foot_pos, self._on_edge)
         gs = G.update_goals(self.goals_w, self.cur_goal_idx, self.reach_goal_timer, sim.root_pos_w,
                             reach_radius_m=tc.goal_reach_radius_m, reach_delay_steps=tc.goal_reach_delay_steps)
@@ -219,9 +254,8 @@ class ParkourEnv(VecEnv):
         self.last_dof_vel.copy_(sim.joint_vel)
         self.last_torques.copy_(sim.torque)
         self._reset_envs(reset, update_curriculum=True, fell=reset & ~time_out)
-        self._compute_observations()
-        self.extras = {"time_outs": time_out, "log": self._log()}
-        return self.get_observations(), self.rew_buf, reset, self.extras
+        self._compute_observations(refresh=refresh)
+        return reset, time_out, self._log_values()
 
     # ------------------------------------------------------------------------------------ internals
     def _state(self) -> dict:
@@ -276,9 +310,8 @@ class ParkourEnv(VecEnv):
         self.goals_w.copy_(torch.where(mask.view(-1, 1, 1), G.pad_goals(self.goals_table_w[lv, cl]), self.goals_w))
         # physics state
         pose = sim.reset_root_pose
-        pose[:, :3] = torch.where(m1, self.env_origin_w + torch.tensor([0.0, 0.0, sim.cfg.init_height_m], device=dev),
-                                  pose[:, :3])
-        pose[:, 3:] = torch.where(m1, torch.tensor([0.0, 0.0, 0.0, 1.0], device=dev), pose[:, 3:])
+        pose[:, :3] = torch.where(m1, self.env_origin_w + self._spawn_offset_w, pose[:, :3])
+        pose[:, 3:] = torch.where(m1, self._identity_quat, pose[:, 3:])
         sim.reset_root_vel.masked_fill_(m1, 0.0)
         lo, hi = self.cfg.reset_joint_offset_rad
         offset = lo + (hi - lo) * torch.rand(n, 12, generator=self.gen, device=dev)
@@ -304,7 +337,9 @@ class ParkourEnv(VecEnv):
         self.delta_yaw.masked_fill_(mask, 0.0)
         self.delta_next_yaw.masked_fill_(mask, 0.0)
 
-    def _compute_observations(self, force_refresh: bool = False) -> None:
+    def _compute_observations(self, refresh: bool = False, force_refresh: bool = False) -> None:
+        """Write every observation buffer. ``refresh``: this is a 10 Hz step (held headings and scandots are
+        renewed); ``force_refresh``: also recompute the goal directions (after construction)."""
         tc, sim, lay = self.task_cfg, self.sim, self.layout
         st = self._state()
         if force_refresh:
@@ -319,18 +354,16 @@ class ParkourEnv(VecEnv):
         ty0, nty0 = G.target_yaws(rel, rel_next)
         target_yaw = torch.where(fresh, ty0, target_yaw)
         next_target_yaw = torch.where(fresh, nty0, next_target_yaw)
-        every = tc.heading_update_every
-        refresh = force_refresh or self.common_step_counter % every == 0
-        if refresh:
-            G.held_heading_update(0, self.delta_yaw, self.delta_next_yaw, target_yaw, next_target_yaw, st["yaw"],
-                                  every=1, wrap=tc.wrap_heading)
+        dy = target_yaw - st["yaw"]
+        dny = next_target_yaw - st["yaw"]
+        if tc.wrap_heading:
+            dy, dny = torch.remainder(dy + np.pi, 2 * np.pi) - np.pi, torch.remainder(dny + np.pi, 2 * np.pi) - np.pi
+        if refresh or force_refresh:
+            self.delta_yaw.copy_(dy)
+            self.delta_next_yaw.copy_(dny)
             sample_scandots(self._heights, self.terrain.origin_xy_m, self.terrain.cell_m, self._root_pose, self._scan,
                             grid=self.scan_grid, noise=self._scan_noise, seed=self.cfg.seed, counter=self._scan_counter)
         else:  # envs reset this step still get their heading at once
-            dy = target_yaw - st["yaw"]
-            dny = next_target_yaw - st["yaw"]
-            if tc.wrap_heading:
-                dy, dny = torch.remainder(dy + np.pi, 2 * np.pi) - np.pi, torch.remainder(dny + np.pi, 2 * np.pi) - np.pi
             self.delta_yaw.copy_(torch.where(fresh, dy, self.delta_yaw))
             self.delta_next_yaw.copy_(torch.where(fresh, dny, self.delta_next_yaw))
         proprio = self.obs_buf[:, lay.proprio]
@@ -353,12 +386,9 @@ class ParkourEnv(VecEnv):
         self.policy_buf[:, : O.PROPRIO_DIM] = proprio
         self.policy_buf[:, O.PROPRIO_DIM:] = self.obs_buf[:, lay.history]
 
-    def _log(self) -> dict:
-        logs = {f"Episode_Reward/{name}": self.last_episode_sums[:, k].mean()
-                for k, name in enumerate(REWARD_TERM_NAMES) if k < NUM_REWARD_TERMS}
-        logs["Curriculum/terrain_level"] = self.terrain_levels.float().mean()
-        logs["Episode/goals_reached_frac"] = self.last_goals_frac.mean()
-        logs["Episode/fell_frac"] = self.last_fell.mean()
-        logs["Sim/contact_overflow_substeps"] = self.sim.overflow_count.sum()
-        logs["Sim/diverged_resets"] = self.diverged_total.clone()
-        return logs
+    def _log_values(self) -> torch.Tensor:
+        """The ``extras["log"]`` values in ``_log_names`` order, one float tensor [L] (one graph output)."""
+        parts = [self.last_episode_sums.mean(dim=0),
+                 torch.stack([self.terrain_levels.float().mean(), self.last_goals_frac.mean(), self.last_fell.mean(),
+                              self.sim.overflow_count.sum().float(), self.diverged_total.float()])]
+        return torch.cat(parts)

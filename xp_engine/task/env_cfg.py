@@ -26,6 +26,10 @@ class EnvCfg:
     """Reset joint angles = default + U(lo, hi) per joint (the reference's positive-only offset), then clipped to
     the joint limits."""
     seed: int = 1
+    capture_step: bool = True
+    """On CUDA, replay the whole policy step (task code, kernels, physics) as one CUDA graph per host-flag
+    combination (``step_graph.py``); off, or on CPU, the step runs eagerly. Same results either way, up to
+    the random stream."""
 
     def __post_init__(self) -> None:
         if self.edge_mode not in EDGE_MODES:
