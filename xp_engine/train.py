@@ -109,16 +109,40 @@ def main(argv=None) -> int:
     dt = time.perf_counter() - t1
     print(f"[xp_engine.train] {iters} iterations, {steps} env steps in {dt:.1f} s ({steps / dt:,.0f} env steps/s)")
     if not args.no_export:
-        out = os.path.join(log_dir, "exported")
-        os.makedirs(out, exist_ok=True)
-        runner.export_policy_to_jit(out, filename="policy.pt")
-        try:
-            runner.export_policy_to_onnx(out, filename="policy.onnx")
-        except Exception as err:  # ONNX export needs onnx + onnxscript; TorchScript is always written
-            print(f"[xp_engine.train] ONNX export skipped: {err}")
+        out = export_policy(runner, log_dir)
         print(f"[xp_engine.train] exported the policy to {out}")
     print(f"[xp_engine.train] done: checkpoints and TensorBoard logs in {log_dir}")
     return 0
+
+
+def export_policy(runner, log_dir: str) -> str:
+    """Write ``exported/policy.pt`` (TorchScript) and ``exported/policy.onnx`` atomically: each file is written
+    into a scratch folder beside ``exported/`` and moved into place, so a failed export never leaves a partial
+    file under the final name. Returns the ``exported`` folder."""
+    import logging
+    import shutil
+    import tempfile
+    import warnings
+
+    out = os.path.join(log_dir, "exported")
+    os.makedirs(out, exist_ok=True)
+    scratch = tempfile.mkdtemp(prefix=".export-", dir=log_dir)
+    try:
+        runner.export_policy_to_jit(scratch, filename="policy.pt")
+        os.replace(os.path.join(scratch, "policy.pt"), os.path.join(out, "policy.pt"))
+        try:
+            onnx_log = logging.getLogger("torch.onnx")
+            level, onnx_log.level = onnx_log.level, logging.ERROR
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                runner.export_policy_to_onnx(scratch, filename="policy.onnx")
+            onnx_log.setLevel(level)
+            os.replace(os.path.join(scratch, "policy.onnx"), os.path.join(out, "policy.onnx"))
+        except Exception as err:  # ONNX export needs onnx + onnxscript; TorchScript is always written
+            print(f"[xp_engine.train] ONNX export skipped: {err}")
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return out
 
 
 if __name__ == "__main__":

@@ -126,6 +126,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--device", default="cpu", help="Warp device, e.g. cpu or cuda:0")
     args = parser.parse_args(argv)
     wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
     save_preview_png(args.out, args.device)
     print(f"wrote {args.out} (pitch of the tilted view {math.degrees(preview_scene()[2][3]):.0f} deg)")
 

@@ -27,6 +27,8 @@ from xp_engine.sim.robot import a1_urdf_path
 from xp_engine.terrain.map import TerrainMap
 
 wp.config.quiet = True
+if not os.environ.get("XP_ENGINE_WARP_VERBOSE"):  # Warp 1.19 prints every module load at INFO
+    wp.config.log_level = wp.LOG_WARNING
 
 
 def resolve_device(name: str | None) -> str:
