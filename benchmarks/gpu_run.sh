@@ -16,8 +16,8 @@ for spec in "$@"; do
     warm) $T python benchmarks/cold_start.py --envs 4096 --out "$OUT/warm_start.json" 2>&1 | tail -3 ;;
     physics) $T python benchmarks/physics.py --envs 1024 4096 8192 --terrain flat parkour --out "$OUT/physics.json" 2>&1 | grep -v "^Module" | tail -12 ;;
     variants)
-      for v in "--contact-path newton" "--colliders feet_trunk" "--pd-mode drive" "--actions random"; do
-        $T python benchmarks/physics.py --envs 4096 --terrain flat parkour $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_variants.jsonl" ;;
+      for v in "--contact-path mujoco" "--colliders feet_trunk" "--pd-mode drive"; do
+        $T python benchmarks/physics.py --envs 4096 --terrain ${VARIANT_TERRAIN:-parkour flat} --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_variants.jsonl" ;;
     env) $T python benchmarks/env_step.py --envs 4096 8192 --out "$OUT/env_step.json" 2>&1 | grep -v "^Module" | tail -6 ;;
     tests) $T python -m pytest -q tests -k "cuda" -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests_cuda.txt" ;;
     alltests) $T python -m pytest -q tests -p no:cacheprovider 2>&1 | tail -30 | tee "$OUT/tests_all.txt" ;;

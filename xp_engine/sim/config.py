@@ -19,7 +19,8 @@ class SimCfg:
     limits, in an xp_engine Warp kernel at every substep and writes it to ``control.joint_f`` (the reference's
     explicit PD); ``"drive"`` uses Newton joint-target drives (MuJoCo position actuators, damping implicit).
     ``contact_path``: ``"mujoco"`` = MuJoCo's own collision detection on the heightfield; ``"newton"`` = Newton's
-    CollisionPipeline feeding contacts to MuJoCo. ``terrain_colliders``: which robot shapes collide at all
+    CollisionPipeline feeding contacts to MuJoCo (the default: no toe tunnelling at sharp steps, no capacity
+    overflow; docs/design.md). ``terrain_colliders``: which robot shapes collide at all
     (robots never collide with each other or themselves): ``"all"`` link shapes, ``"feet_trunk"``, ``"feet"``.
     """
 
@@ -42,7 +43,7 @@ class SimCfg:
     init_height_m: float = 0.42
     spawn_spacing_m: float = 1.0
     """Spacing of the default spawn grid when no spawn positions are given [m]."""
-    contact_path: str = "mujoco"
+    contact_path: str = "newton"
     terrain_colliders: str = "all"
     contact_gap_m: float = 0.005
     """Contact detection gap [m]: pairs closer than this become (inactive) MuJoCo contacts. Newton's default 0.1 m
