@@ -43,7 +43,7 @@ def run_case(args, n: int, capture: bool) -> dict:
     env_sps, raw_sps = n * args.steps / t_env.seconds, n * args.steps / t_raw.seconds
     graphs = env._graphs
     rec = {"bench": "env_step", "task": args.task, "num_envs": n, "steps": args.steps,
-           "step_graph": bool(graphs is not None and graphs.enabled),
+           "contact_path": env.sim.cfg.contact_path, "step_graph": bool(graphs is not None and graphs.enabled),
            "graph_replays": 0 if graphs is None else graphs.replays,
            "env_steps_per_s": env_sps, "raw_physics_steps_per_s": raw_sps, "env_over_raw": env_sps / raw_sps,
            "env_ms_per_step": 1e3 * t_env.seconds / args.steps, "raw_ms_per_step": 1e3 * t_raw.seconds / args.steps,

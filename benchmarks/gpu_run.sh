@@ -15,10 +15,14 @@ for spec in "$@"; do
     cold) $T python benchmarks/cold_start.py --envs 4096 --out "$OUT/cold_start.json" 2>&1 | tail -5 ;;
     warm) $T python benchmarks/cold_start.py --envs 4096 --out "$OUT/warm_start.json" 2>&1 | tail -3 ;;
     physics) $T python benchmarks/physics.py --envs 1024 4096 8192 --terrain flat parkour --out "$OUT/physics.json" 2>&1 | grep -v "^Module" | tail -12 ;;
+    physics4k) $T python benchmarks/physics.py --envs 4096 --terrain flat parkour --out "$OUT/physics_4096.json" 2>&1 | grep '^{' ;;
+    physics_more) $T python benchmarks/physics.py --envs 1024 8192 --terrain flat parkour --out "$OUT/physics_1024_8192.json" 2>&1 | grep '^{' ;;
+    mujoco) $T python benchmarks/physics.py --envs 4096 --terrain parkour flat --contact-path mujoco --out "$OUT/physics_mujoco.json" 2>&1 | grep '^{' ;;
     variants)
       for v in "--contact-path mujoco" "--colliders feet_trunk" "--pd-mode drive"; do
         $T python benchmarks/physics.py --envs 4096 --terrain ${VARIANT_TERRAIN:-parkour flat} --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_variants.jsonl" ;;
-    env) $T python benchmarks/env_step.py --envs 4096 8192 --out "$OUT/env_step.json" 2>&1 | grep -v "^Module" | tail -6 ;;
+    env8k) $T python benchmarks/env_step.py --envs 8192 --eager-envs --out "$OUT/env_step_8192.json" 2>&1 | grep '^{' ;;
+    env) $T python benchmarks/env_step.py --envs 4096 --eager-envs 4096 --out "$OUT/env_step.json" 2>&1 | grep -v "^Module" | tail -6 ;;
     tests) $T python -m pytest -q tests -k "cuda" -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests_cuda.txt" ;;
     alltests) $T python -m pytest -q tests -p no:cacheprovider 2>&1 | tail -30 | tee "$OUT/tests_all.txt" ;;
     kernels) $T python benchmarks/kernels.py --device cuda:0 --out "$OUT/kernels.json" 2>&1 | tail -12 ;;
