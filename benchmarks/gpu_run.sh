@@ -22,6 +22,7 @@ for spec in "$@"; do
       for v in "--contact-path mujoco" "--colliders feet_trunk" "--pd-mode drive"; do
         $T python benchmarks/physics.py --envs 4096 --terrain ${VARIANT_TERRAIN:-parkour flat} --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_variants.jsonl" ;;
     env8k) $T python benchmarks/env_step.py --envs 8192 --eager-envs --out "$OUT/env_step_8192.json" 2>&1 | grep '^{' ;;
+    envg) $T python benchmarks/env_step.py --envs 4096 --eager-envs --out "$OUT/env_step_graph.json" 2>&1 | grep '^{' ;;
     env) $T python benchmarks/env_step.py --envs 4096 --eager-envs 4096 --out "$OUT/env_step.json" 2>&1 | grep -v "^Module" | tail -6 ;;
     tests) $T python -m pytest -q tests -k "cuda" -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests_cuda.txt" ;;
     alltests) $T python -m pytest -q tests -p no:cacheprovider 2>&1 | tail -30 | tee "$OUT/tests_all.txt" ;;
