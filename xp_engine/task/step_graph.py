@@ -13,6 +13,7 @@ tensors (they become the graph's static outputs, overwritten by the next replay 
 
 from __future__ import annotations
 
+import gc
 import warnings
 from typing import Any, Callable, Hashable
 
@@ -69,26 +70,30 @@ class StepGraphs:
         return self.outputs[key], True
 
     def _capture(self, key: tuple) -> bool:
-        graph = torch.cuda.CUDAGraph()
-        if self.generator is not None:
-            graph.register_generator_state(self.generator)
-        stream = torch.cuda.current_stream()
-        wstream = self.warp_device.stream
-        if stream.cuda_stream != wstream.cuda_stream:
-            raise RuntimeError("StepGraphs: torch's current stream must be the simulation's Warp stream")
+        gc_was_enabled = gc.isenabled()
+        gc.collect()
+        gc.disable()  # a collected cycle may unload a CUDA module mid-capture, which invalidates the capture
         try:
-            with torch.cuda.graph(graph, pool=self._pool, stream=stream, capture_error_mode="thread_local"):
-                wp.capture_begin(stream=wstream, external=True)
-                try:
-                    with self.inline():
-                        out = self.body(self.actions, *key)
-                finally:
-                    wp.capture_end(stream=wstream)
+            graph = torch.cuda.CUDAGraph()
+            if self.generator is not None:
+                graph.register_generator_state(self.generator)
+            stream = torch.cuda.current_stream()
+            wstream = self.warp_device.stream
+            if stream.cuda_stream != wstream.cuda_stream:
+                raise RuntimeError("torch's current stream is not the simulation's Warp stream")
+            with (wp.ScopedStream(wstream, sync_enter=False, sync_exit=False),
+                  torch.cuda.graph(graph, pool=self._pool, stream=stream, capture_error_mode="thread_local"),
+                  wp.ScopedCapture(stream=wstream, external=True, capture_mode=wp.CaptureMode.THREAD_LOCAL),
+                  self.inline()):
+                out = self.body(self.actions, *key)
         except Exception as exc:  # capture is an optimization: fall back to the eager step, loudly
             self.enabled = False
             warnings.warn(f"whole-step CUDA graph capture failed ({type(exc).__name__}: {exc}); "
                           "the env steps eagerly from now on", RuntimeWarning, stacklevel=3)
             return False
+        finally:
+            if gc_was_enabled:
+                gc.enable()
         self._pool = graph.pool()
         self.graphs[key] = graph
         self.outputs[key] = out
