@@ -5,6 +5,11 @@ set -o pipefail
 source .devw/rest/activate.sh || exit 1
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-/tmp/xp_out}; mkdir -p "$OUT"
+if [ -f .devw/cuda_cache.tar.xz ] && [ -z "${NO_PREBUILT:-}" ]; then  # tools/prebuild_cuda_cache.py
+  export WARP_CACHE_PATH=${WARP_CACHE_PATH:-$HOME/.cache/warp}; mkdir -p "$WARP_CACHE_PATH"
+  tar -xJf .devw/cuda_cache.tar.xz -C "$WARP_CACHE_PATH" && export XP_ENGINE_WARP_CUDA_OUTPUT=cubin
+  echo "prebuilt CUDA kernel cache extracted into $WARP_CACHE_PATH"
+fi
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 # each stage may carry a time limit in seconds: physics:120
 for spec in "$@"; do

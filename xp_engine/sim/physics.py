@@ -29,6 +29,8 @@ from xp_engine.terrain.map import TerrainMap
 wp.config.quiet = True
 if not os.environ.get("XP_ENGINE_WARP_VERBOSE"):  # Warp 1.19 prints every module load at INFO
     wp.config.log_level = wp.LOG_WARNING
+if os.environ.get("XP_ENGINE_WARP_CUDA_OUTPUT") in ("cubin", "ptx"):  # e.g. a prebuilt CUBIN kernel cache
+    wp.config.cuda_output = os.environ["XP_ENGINE_WARP_CUDA_OUTPUT"]
 
 
 def resolve_device(name: str | None) -> str:
