@@ -8,7 +8,8 @@ GPU paths load, for one GPU architecture, into a Warp kernel cache folder that a
 On the GPU machine: extract it into ``$WARP_CACHE_PATH`` and set ``XP_ENGINE_WARP_CUDA_OUTPUT=cubin`` (Warp
 otherwise prefers PTX for sm_75 when the driver is newer than its bundled NVRTC, and would not look for these
 files); ``benchmarks/gpu_run.sh`` does both when ``.devw/cuda_cache.tar.xz`` is carried. On 2 CPU cores the
-prebuild takes tens of minutes (run it in the background). Not yet measured on a GPU: whether every cached module is found there.
+prebuild takes tens of minutes (run it in the background). Not yet measured on a GPU: whether every
+cached module is found there.
 
 The modules are found by running the CPU paths once with the GPU configuration (the full parkour map, the
 default contact path, the depth camera, the terrain kernels), so closure-generated kernels (Newton, mujoco_warp)
