@@ -17,7 +17,6 @@ host counters and configs.
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 import warp as wp
 from tensordict import TensorDict
@@ -38,7 +37,7 @@ from xp_engine.task.contacts import update_foot_contacts
 from xp_engine.task.curriculum import assign_columns, initial_levels, update_levels
 from xp_engine.task.delay import ActionDelayBuffer, DelaySchedule
 from xp_engine.task.env_cfg import EnvCfg
-from xp_engine.task.math import euler_xyz_from_quat, projected_gravity_b, quat_rotate_inv
+from xp_engine.task.math import euler_xyz_from_quat, projected_gravity_b, quat_rotate_inv, wrap_to_pi
 from xp_engine.task.randomization import push_velocities, sample_domain_params
 from xp_engine.task.rewards import NUM_REWARD_TERMS, REWARD_TERM_NAMES, RewardInputs, compute_rewards
 from xp_engine.task.step_graph import StepGraphs
@@ -357,7 +356,7 @@ class ParkourEnv(VecEnv):
         dy = target_yaw - st["yaw"]
         dny = next_target_yaw - st["yaw"]
         if tc.wrap_heading:
-            dy, dny = torch.remainder(dy + np.pi, 2 * np.pi) - np.pi, torch.remainder(dny + np.pi, 2 * np.pi) - np.pi
+            dy, dny = wrap_to_pi(dy), wrap_to_pi(dny)
         if refresh or force_refresh:
             self.delta_yaw.copy_(dy)
             self.delta_next_yaw.copy_(dny)
