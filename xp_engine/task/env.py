@@ -26,6 +26,7 @@ try:  # rsl-rl is the only consumer; keep the env importable without it for tool
 except ImportError:  # pragma: no cover
     VecEnv = object
 
+from xp_engine.kernels import base_state as BS
 from xp_engine.kernels.common import upload_heights
 from xp_engine.kernels.edges import compute_edge_mask, feet_on_edge
 from xp_engine.kernels.scandots import ScandotGrid, noisy_elevation_map_noise, sample_scandots
@@ -37,7 +38,7 @@ from xp_engine.task.contacts import update_foot_contacts
 from xp_engine.task.curriculum import assign_columns, initial_levels, update_levels
 from xp_engine.task.delay import ActionDelayBuffer, DelaySchedule
 from xp_engine.task.env_cfg import EnvCfg
-from xp_engine.task.math import euler_xyz_from_quat, projected_gravity_b, quat_rotate_inv, wrap_to_pi
+from xp_engine.task.math import wrap_to_pi
 from xp_engine.task.randomization import push_velocities, sample_domain_params
 from xp_engine.task.rewards import NUM_REWARD_TERMS, REWARD_TERM_NAMES, RewardInputs, compute_rewards
 from xp_engine.task.step_graph import StepGraphs
@@ -92,6 +93,12 @@ class ParkourEnv(VecEnv):
         jq = self.sim.state_0.joint_q
         self._root_pose = wp.array(ptr=jq.ptr, shape=(n,), strides=(self.sim.coords_per_env * 4,),
                                    dtype=wp.transform, device=wdev)
+        self._joint_q2 = wp.array(ptr=jq.ptr, shape=(n, self.sim.coords_per_env), dtype=wp.float32, device=wdev)
+        jqd = self.sim.state_0.joint_qd
+        self._joint_qd2 = wp.array(ptr=jqd.ptr, shape=(n, self.sim.dofs_per_env), dtype=wp.float32, device=wdev)
+        self._base = wp.zeros((n, BS.BASE_STATE_DIM), dtype=wp.float32, device=wdev)
+        self.base_state = wp.to_torch(self._base)
+        """Base state [N, 12] (``kernels/base_state.py`` layout), rewritten by every ``_state()`` call."""
         self._scan_noise = noisy_elevation_map_noise() if tc.noisy_scandots else None
         self._scan_counter = wp.zeros(1, dtype=wp.int32, device=wdev)
 
@@ -258,12 +265,13 @@ class ParkourEnv(VecEnv):
 
     # ------------------------------------------------------------------------------------ internals
     def _state(self) -> dict:
-        sim = self.sim
-        q = sim.root_quat_w
-        roll, pitch, yaw = euler_xyz_from_quat(q)
-        return {"quat": q, "roll": roll, "pitch": pitch, "yaw": yaw,
-                "lin_vel_b": quat_rotate_inv(q, sim.root_lin_vel_w), "ang_vel_b": quat_rotate_inv(q, sim.root_ang_vel_w),
-                "gravity_b": projected_gravity_b(q), "is_flat": self._is_flat()}
+        """Base state of the current sim state (one kernel); the values are views of ``base_state``, valid until
+        the next call."""
+        BS.base_state(self._joint_q2, self._joint_qd2, self._base)
+        b = self.base_state
+        return {"quat": self.sim.root_quat_w, "roll": b[:, BS.ROLL], "pitch": b[:, BS.PITCH], "yaw": b[:, BS.YAW],
+                "lin_vel_b": b[:, BS.LIN_VEL_B], "ang_vel_b": b[:, BS.ANG_VEL_B], "gravity_b": b[:, BS.GRAVITY_B],
+                "is_flat": self._is_flat()}
 
     def _is_flat(self) -> torch.Tensor:
         return self.type_table[self.terrain_levels, self.terrain_cols] == int(TerrainType.FLAT)
@@ -374,9 +382,11 @@ class ParkourEnv(VecEnv):
             proprio[:, STYLE_WEIGHT_INDEX] = self.style_weight
         self.obs_buf[:, lay.scandots] = self.scandots
         O.write_priv_explicit(self.obs_buf[:, lay.priv_explicit], st["lin_vel_b"])
-        d = self.domain
-        O.write_priv_latent(self.obs_buf[:, lay.priv_latent], added_mass_kg=d.added_mass_kg, com_shift_m=d.com_shift_m,
-                            friction=d.friction, kp_strength=d.kp_strength, kd_strength=d.kd_strength)
+        if force_refresh:  # the domain parameters are drawn once per env (construction): write them once
+            d = self.domain
+            O.write_priv_latent(self.obs_buf[:, lay.priv_latent], added_mass_kg=d.added_mass_kg,
+                                com_shift_m=d.com_shift_m, friction=d.friction, kp_strength=d.kp_strength,
+                                kd_strength=d.kd_strength)
         self.obs_buf[:, lay.history] = self.history.flat()
         self.history.push(proprio)
         self.history.fill(self._episode_length <= 1, proprio)
