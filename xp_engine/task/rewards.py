@@ -340,19 +340,18 @@ def compute_rewards(
         The total reward, shape [N] (``out`` when given).
     """
     n = inputs.v_cmd.shape[0]
-    if out is None:
-        out = torch.zeros(n, dtype=torch.float32, device=inputs.v_cmd.device)
-    else:
-        out.zero_()
-    for k, (term, scale) in enumerate(zip(REWARD_TERMS, _scale_list(scales))):
-        if scale == 0.0:
-            if out_terms is not None:
-                out_terms[:, k] = 0.0
-            continue
-        value = term.fn(inputs, dt) * (scale * dt)
-        out += value
-        if out_terms is not None:
-            out_terms[:, k] = value
+    zeros = None
+    values = []
+    for term, scale in zip(REWARD_TERMS, _scale_list(scales)):
+        if scale == 0.0:  # static skip: the column reads 0
+            if zeros is None:
+                zeros = torch.zeros(n, dtype=torch.float32, device=inputs.v_cmd.device)
+            values.append(zeros)
+        else:
+            values.append(term.fn(inputs, dt).to(torch.float32) * (scale * dt))
+    # one stack and one row sum instead of an add and a column write per term (fewer kernels per step)
+    terms = torch.stack(values, dim=1, out=out_terms) if out_terms is not None else torch.stack(values, dim=1)
+    out = torch.sum(terms, dim=1, out=out) if out is not None else terms.sum(dim=1)
     if only_positive:
         out.clamp_(min=0.0)
     return out
