@@ -170,7 +170,7 @@ def test_rollout_bad_input_fails_before_simulating(tiny_map, tmp_path, kwargs, m
 def test_checkpoint_source_says_no_policy_loader(tiny_map, tmp_path):
     ckpt = tmp_path / "model.pt"
     ckpt.write_bytes(b"")
-    with pytest.raises(ValueError, match="no policy loader is registered"):
+    with pytest.raises(ValueError, match="xp_engine.play --checkpoint"):
         export_rollout(tmp_path / "run.usda", terrain_map=tiny_map, num_envs=2, seconds=0.1, actions="checkpoint",
                        checkpoint=str(ckpt))
 

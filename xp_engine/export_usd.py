@@ -3,7 +3,7 @@
 Usage:
     python -m xp_engine.export_usd --terrain [--seed S] [--small] --out terrain.usda
     python -m xp_engine.export_usd --rollout --envs 16 --seconds 10 [--actions zero|trot] [--small] --out run.usd
-    python -m xp_engine.export_usd --rollout --checkpoint CKPT --out run.usd   (needs the training code)
+    python -m xp_engine.play --checkpoint CKPT --usd run.usd              (a trained policy, in the parkour env)
 
 ``.usda`` is text, ``.usdc`` / ``.usd`` binary crate (use it for the full default map: 3800 x 3400 cells,
 ~26M triangles). Every argument is checked before any terrain is generated or physics built.

@@ -62,7 +62,7 @@ def main(argv=None) -> int:
         return 2
     task, num_envs, iters = default_task_for(device)
     task = args.task or task
-    num_envs = args.num_envs or num_envs
+    num_envs = args.num_envs if args.num_envs is not None else num_envs
     iters = args.max_iterations if args.max_iterations is not None else iters
     if num_envs < 1:
         print("error: --num-envs must be >= 1", file=sys.stderr)
@@ -102,21 +102,27 @@ def main(argv=None) -> int:
     runner = make_runner(env, ppo_cfg, log_dir=log_dir, device=str(env.device))
     if args.resume:
         runner.load(args.resume)
-        print(f"[xp_engine.train] resumed from {args.resume} (iteration {runner.current_learning_iteration})")
+        # the checkpoint holds iteration `iter` completed: continue with the next one (rsl-rl would redo it)
+        runner.current_learning_iteration += 1
+        print(f"[xp_engine.train] resumed from {args.resume}: continuing at iteration "
+              f"{runner.current_learning_iteration}")
     t1 = time.perf_counter()
     runner.learn(num_learning_iterations=iters, init_at_random_ep_len=True)
     steps = iters * ppo_cfg.num_steps_per_env * num_envs
     dt = time.perf_counter() - t1
     print(f"[xp_engine.train] {iters} iterations, {steps} env steps in {dt:.1f} s ({steps / dt:,.0f} env steps/s)")
     if not args.no_export:
-        out = export_policy(runner, log_dir)
+        from xp_engine.learning.policy_io import policy_io_spec
+
+        out = export_policy(runner, log_dir, io_spec=policy_io_spec(env, ppo_cfg, task))
         print(f"[xp_engine.train] exported the policy to {out}")
     print(f"[xp_engine.train] done: checkpoints and TensorBoard logs in {log_dir}")
     return 0
 
 
-def export_policy(runner, log_dir: str) -> str:
-    """Write ``exported/policy.pt`` (TorchScript) and ``exported/policy.onnx`` atomically: each file is written
+def export_policy(runner, log_dir: str, io_spec: dict | None = None) -> str:
+    """Write ``exported/policy.pt`` (TorchScript), ``exported/policy.onnx`` and, given ``io_spec``,
+    ``exported/policy_io.json`` (input groups and sizes, action scale, joint order) atomically: each file is written
     into a scratch folder beside ``exported/`` and moved into place, so a failed export never leaves a partial
     file under the final name. Returns the ``exported`` folder."""
     import logging
@@ -130,6 +136,10 @@ def export_policy(runner, log_dir: str) -> str:
     try:
         runner.export_policy_to_jit(scratch, filename="policy.pt")
         os.replace(os.path.join(scratch, "policy.pt"), os.path.join(out, "policy.pt"))
+        if io_spec is not None:
+            from xp_engine.learning.policy_io import POLICY_IO_FILE, write_json_atomic
+
+            write_json_atomic(io_spec, os.path.join(out, POLICY_IO_FILE))
         try:
             onnx_log = logging.getLogger("torch.onnx")
             level, onnx_log.level = onnx_log.level, logging.ERROR

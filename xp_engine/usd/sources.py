@@ -6,8 +6,9 @@ A factory takes a ``SourceContext`` (known before the physics is built, so a bad
 ``core`` is the ``PhysicsCore``, whose state a policy source reads to build its observation.
 
 Registered now: ``"zero"`` (stand in the default pose), ``"trot"`` (the scripted in-place trot of
-``xp_engine.sim.gaits``), ``"checkpoint"`` (a trained policy: it raises a clear error until the training code
-registers a policy loader with ``register_action_source("checkpoint", factory, replace=True)``).
+``xp_engine.sim.gaits``), ``"checkpoint"`` (a trained policy: it needs the env's observations, so it points to
+``python -m xp_engine.play --checkpoint CKPT --usd OUT``, which records a policy rollout as USD; a custom loader can
+be registered with ``register_action_source("checkpoint", factory, replace=True)``).
 """
 
 from __future__ import annotations
@@ -65,17 +66,17 @@ def _trot_source(ctx: SourceContext) -> ActionSource:
 
 
 def _checkpoint_source(ctx: SourceContext) -> ActionSource:
-    """A trained policy checkpoint: needs a policy loader, which the training code registers."""
+    """A trained policy checkpoint: played in the env by `xp_engine.play` (a bare physics rollout cannot)."""
     if ctx.checkpoint is None:
         raise ValueError("action source 'checkpoint' needs a policy file: pass --checkpoint CKPT "
                          "(checkpoint= in the API)")
     if not Path(ctx.checkpoint).is_file():
         raise ValueError(f"checkpoint {ctx.checkpoint!r} does not exist or is not a file")
     raise ValueError(
-        f"cannot play checkpoint {ctx.checkpoint!r}: no policy loader is registered for action source "
-        "'checkpoint' yet (the training code adds one with "
-        "xp_engine.usd.sources.register_action_source('checkpoint', factory, replace=True)); "
-        "use --actions zero or --actions trot"
+        f"cannot play checkpoint {ctx.checkpoint!r} here: a policy needs the parkour env's observations (goals, "
+        "history, scandots), which a bare physics rollout does not have. Record it with "
+        f"`python -m xp_engine.play --checkpoint {ctx.checkpoint} --usd OUT.usd`, or register a loader with "
+        "xp_engine.usd.sources.register_action_source('checkpoint', factory, replace=True)"
     )
 
 

@@ -1,0 +1,129 @@
+"""Training CLI end to end on the CPU (one tiny PPO iteration), resume, export, and playing the result."""
+
+import importlib.util
+import json
+import os
+
+import pytest
+import torch
+
+from xp_engine import play as play_cli
+from xp_engine import train as train_cli
+from xp_engine.learning.policy_io import load_policy, ppo_cfg_from_dict, read_run_config
+from xp_engine.learning.ppo import PPOCfg, atomic_torch_save
+from xp_engine.task.env import ParkourEnv
+from xp_engine.task.env_cfg import ENV_PRESETS
+
+ARGS = ["--task", "smoke", "--num-envs", "4", "--device", "cpu", "--seed", "3"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    log_dir = tmp_path_factory.mktemp("logs")
+    rc = train_cli.main([*ARGS, "--max-iterations", "1", "--log-dir", str(log_dir), "--run-name", "r"])
+    assert rc == 0
+    return log_dir / "r"
+
+
+def test_train_writes_checkpoint_config_tensorboard_and_exports(run_dir):
+    assert (run_dir / "model_0.pt").is_file()
+    assert any(f.startswith("events.out.tfevents") for f in os.listdir(run_dir))
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["task"] == "smoke" and config["env"]["sim"]["num_envs"] == 4
+    exported = run_dir / "exported"
+    assert (exported / "policy.pt").is_file()
+    spec = json.loads((exported / "policy_io.json").read_text())
+    assert spec["input_groups"] == ["policy", "scandots", "privileged"]
+    assert spec["input_sizes"] == [583, 132, 38] and spec["input_size"] == 753 and spec["num_actions"] == 12
+    assert not [f for f in os.listdir(run_dir) if f.startswith(".export-") or f.startswith(".tmp_")]
+    if importlib.util.find_spec("onnx") is not None:
+        assert (exported / "policy.onnx").is_file()
+
+
+def test_exported_policy_matches_the_checkpoint(run_dir):
+    env = ParkourEnv(ENV_PRESETS["smoke"](num_envs=4, device="cpu"))
+    run = read_run_config(run_dir / "model_0.pt")
+    from_ckpt = load_policy(run_dir / "model_0.pt", env, ppo_cfg_from_dict(run["ppo"]))
+    spec = read_run_config(run_dir / "exported" / "policy.pt")
+    from_jit = load_policy(run_dir / "exported" / "policy.pt", env, input_groups=spec["input_groups"])
+    obs = env.get_observations()
+    a, b = from_ckpt(obs), from_jit(obs)
+    assert a.shape == (4, 12) and torch.isfinite(a).all()
+    torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
+
+
+def test_resume_continues_the_iteration_count(run_dir, tmp_path):
+    rc = train_cli.main([*ARGS, "--max-iterations", "1", "--log-dir", str(tmp_path), "--run-name", "again",
+                         "--resume", str(run_dir / "model_0.pt"), "--no-export"])
+    assert rc == 0
+    assert (tmp_path / "again" / "model_1.pt").is_file()
+    assert torch.load(tmp_path / "again" / "model_1.pt", weights_only=False)["iter"] == 1
+
+
+@pytest.mark.parametrize("bad", [["--num-envs", "0"], ["--max-iterations", "0"], ["--resume", "/no/such.pt"],
+                                 ["--device", "tpu"]])
+def test_train_bad_arguments_exit_2(bad, tmp_path, capsys):
+    assert train_cli.main([*ARGS, "--log-dir", str(tmp_path), *bad]) == 2
+    assert "error:" in capsys.readouterr().err
+
+
+def test_play_checkpoint_prints_stats_and_writes_usd(run_dir, tmp_path, capsys):
+    args = ["--checkpoint", str(run_dir / "model_0.pt"), "--num-envs", "2", "--seconds", "0.2", "--device", "cpu"]
+    usd = importlib.util.find_spec("pxr") is not None
+    if usd:
+        args += ["--usd", str(tmp_path / "play.usda")]
+    assert play_cli.main(args) == 0
+    out = capsys.readouterr().out
+    assert "task=smoke" in out and "mean_reward_per_step" in out and "steps: 10" in out
+    if usd:
+        text = (tmp_path / "play.usda").read_text()
+        assert "/World/Robots" in text or "def Xform \"Robots\"" in text or "Robots" in text
+        assert "endTimeCode = 10" in text
+
+
+def test_play_rejects_bad_input(run_dir, tmp_path, capsys):
+    assert play_cli.main(["--checkpoint", str(tmp_path / "none.pt"), "--device", "cpu"]) == 2
+    assert "no config.json" in capsys.readouterr().err
+    assert play_cli.main(["--checkpoint", str(run_dir / "model_0.pt"), "--seconds", "0", "--device", "cpu"]) == 2
+    assert "--seconds" in capsys.readouterr().err
+    assert play_cli.main(["--checkpoint", str(run_dir / "model_0.pt"), "--num-envs", "0", "--device", "cpu"]) == 2
+    assert "--num-envs" in capsys.readouterr().err
+
+
+def test_play_counts_episodes_and_falls():
+    env = ParkourEnv(ENV_PRESETS["smoke"](num_envs=2, device="cpu"))
+    env.sim.root_quat_w[0] = torch.tensor([1.0, 0.0, 0.0, 0.0])  # env 0 upside down: it falls on the first step
+
+    def stand(obs):
+        return torch.zeros(2, 12)
+
+    stats, poses = play_cli.play(env, stand, 3, record_poses=True)
+    assert stats.episodes >= 1 and stats.falls >= 1 and stats.time_outs == stats.episodes - stats.falls
+    assert poses.shape == (4, 2, env.sim.bodies_per_env, 7)
+
+
+def test_ppo_cfg_round_trip_and_errors():
+    import dataclasses
+
+    cfg = PPOCfg(actor_hidden_dims=(64, 32))
+    assert ppo_cfg_from_dict(json.loads(json.dumps(dataclasses.asdict(cfg)))) == cfg
+    with pytest.raises(ValueError, match="unknown fields"):
+        ppo_cfg_from_dict({"num_layers": 3})
+    with pytest.raises(ValueError, match="num_steps_per_env"):
+        PPOCfg(num_steps_per_env=0)
+    with pytest.raises(ValueError, match="schedule"):
+        PPOCfg(schedule="cosine")
+
+
+def test_atomic_save_keeps_the_old_file_on_failure(tmp_path):
+    path = tmp_path / "model.pt"
+    atomic_torch_save({"a": 1}, str(path))
+
+    class Unpicklable:
+        def __reduce__(self):
+            raise RuntimeError("cannot pickle")
+
+    with pytest.raises(RuntimeError):
+        atomic_torch_save({"b": Unpicklable()}, str(path))
+    assert torch.load(path) == {"a": 1}
+    assert os.listdir(tmp_path) == ["model.pt"]

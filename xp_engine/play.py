@@ -1,0 +1,160 @@
+"""Play a trained policy in the parkour env: episode statistics, and optionally the rollout as a USD stage.
+
+    python -m xp_engine.play --checkpoint logs/xp_engine/<run>/model_1500.pt
+    python -m xp_engine.play --checkpoint logs/xp_engine/<run>/exported/policy.pt --num-envs 16 --seconds 20
+    python -m xp_engine.play --checkpoint CKPT --num-envs 4 --seconds 10 --usd play.usd   # needs usd-core
+
+The task (env preset) and the network settings come from the run folder ``xp_engine.train`` wrote (``config.json``
+beside a checkpoint, ``policy_io.json`` beside an export); ``--task`` overrides. The policy acts
+deterministically (the Gaussian's mean). Printed: episodes ended, falls, time-outs, goals reached per episode,
+mean terrain level, mean reward per step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class PlayStats:
+    """What a rollout measured."""
+
+    num_envs: int
+    steps: int
+    episodes: int
+    """Episodes that ended (falls + time-outs, incl. reaching the last goal)."""
+    falls: int
+    time_outs: int
+    goals_reached_frac: float
+    """Mean over ended episodes of the fraction of the course's goals reached (NaN when none ended)."""
+    mean_terrain_level: float
+    mean_reward_per_step: float
+
+
+def play(env, policy, num_steps: int, *, record_poses: bool = False):
+    """Run ``num_steps`` policy steps of ``policy`` in ``env``; returns (PlayStats, poses or None).
+
+    ``poses``: numpy [num_steps + 1, N, B, 7] link poses (row 0 before the first step), when ``record_poses``.
+    """
+    import numpy as np
+    import torch
+
+    n = env.num_envs
+    poses = None
+    if record_poses:
+        poses = np.empty((num_steps + 1, n, env.sim.bodies_per_env, 7), dtype=np.float32)
+        poses[0] = env.sim.body_pose_w.detach().cpu().numpy()
+    episodes = torch.zeros((), dtype=torch.long, device=env.device)
+    falls = torch.zeros_like(episodes)
+    goals_sum = torch.zeros((), device=env.device)
+    rew_sum = torch.zeros((), device=env.device)
+    obs = env.get_observations()
+    for k in range(num_steps):
+        obs, rew, done, extras = env.step(policy(obs))
+        done = done.bool()
+        fell = done & ~extras["time_outs"].bool()
+        episodes += done.sum()
+        falls += fell.sum()
+        # the env records the goal fraction of every episode it ends (``last_goals_frac``)
+        goals_sum += torch.where(done, env.last_goals_frac, 0.0).sum()
+        rew_sum += rew.sum()
+        if poses is not None:
+            poses[k + 1] = env.sim.body_pose_w.detach().cpu().numpy()
+    e = int(episodes)
+    stats = PlayStats(num_envs=n, steps=num_steps, episodes=e, falls=int(falls), time_outs=e - int(falls),
+                      goals_reached_frac=float(goals_sum) / e if e else math.nan,
+                      mean_terrain_level=float(env.terrain_levels.float().mean()),
+                      mean_reward_per_step=float(rew_sum) / (n * num_steps))
+    return stats, poses
+
+
+def write_usd(path: str, env, poses, tiles) -> str:
+    """Write the played rollout (terrain + robots, one time code per policy step) to ``path``."""
+    from xp_engine.usd.rollout_usd import add_robots, link_shapes
+    from xp_engine.usd.stage import new_stage, save_stage
+    from xp_engine.usd.terrain_usd import add_terrain, sub_terrain_name
+
+    stage = new_stage(time_codes_per_second=1.0 / env.step_dt, end_time_code=poses.shape[0] - 1)
+    add_terrain(stage, env.terrain)
+    add_robots(stage, poses, link_shapes(env.sim), env.sim.body_names,
+               tile_names=[sub_terrain_name(env.terrain, r, c) for r, c in tiles],
+               foot_bodies=tuple(env.sim.foot_bodies))
+    stage.GetRootLayer().customLayerData = {"xp_engine_actions": "policy", "xp_engine_num_envs": env.num_envs,
+                                            "xp_engine_policy_dt_s": env.step_dt}
+    return str(save_stage(stage, path))
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    from xp_engine.task.env_cfg import ENV_PRESETS
+
+    p = argparse.ArgumentParser(prog="python -m xp_engine.play", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", required=True, help="model_<it>.pt of a run, or its exported/policy.pt")
+    p.add_argument("--task", choices=sorted(ENV_PRESETS), default=None, help="env preset (default: the run's)")
+    p.add_argument("--num-envs", type=int, default=16)
+    p.add_argument("--seconds", type=float, default=20.0, help="simulated time [s]")
+    p.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: CUDA when available)")
+    p.add_argument("--seed", type=int, default=7)
+    p.add_argument("--usd", default=None, metavar="OUT", help="also write the rollout as a USD stage (usd-core)")
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    from xp_engine.learning.policy_io import is_torchscript, load_policy, ppo_cfg_from_dict, read_run_config
+    from xp_engine.sim.physics import resolve_device
+
+    try:
+        device = resolve_device(args.device)
+        if args.num_envs < 1:
+            raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
+        if not (math.isfinite(args.seconds) and args.seconds > 0):
+            raise ValueError(f"--seconds must be a finite time > 0 [s], got {args.seconds}")
+        if args.usd is not None:
+            from xp_engine.usd.stage import check_out_path
+
+            check_out_path(args.usd)
+        run = read_run_config(args.checkpoint)
+        task = args.task or run.get("task")
+        if task is None:
+            raise ValueError(f"{run['path']} names no task: pass --task")
+        jit = is_torchscript(args.checkpoint)
+        ppo_cfg = None if jit else ppo_cfg_from_dict(run["ppo"]) if "ppo" in run else None
+        if not jit and ppo_cfg is None:
+            raise ValueError(f"{run['path']} has no 'ppo' settings for checkpoint {args.checkpoint!r}")
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+    from xp_engine.task.env import ParkourEnv
+    from xp_engine.task.env_cfg import ENV_PRESETS
+
+    env_cfg = dataclasses.replace(ENV_PRESETS[task](num_envs=args.num_envs, device=device), seed=args.seed)
+    t0 = time.perf_counter()
+    env = ParkourEnv(env_cfg)
+    tiles = list(zip(env.terrain_levels.tolist(), env.terrain_cols.tolist()))
+    try:
+        policy = load_policy(args.checkpoint, env, ppo_cfg, input_groups=run.get("input_groups"))
+    except (ValueError, RuntimeError, KeyError) as err:
+        print(f"error: cannot load {args.checkpoint!r} for task {task!r}: {err}", file=sys.stderr)
+        return 2
+    num_steps = max(1, round(args.seconds / env.step_dt))
+    print(f"[xp_engine.play] task={task} num_envs={args.num_envs} steps={num_steps} device={device} "
+          f"policy={'TorchScript' if jit else 'checkpoint'} (env built in {time.perf_counter() - t0:.1f} s)")
+    stats, poses = play(env, policy, num_steps, record_poses=args.usd is not None)
+    for f in dataclasses.fields(stats):
+        v = getattr(stats, f.name)
+        print(f"[xp_engine.play] {f.name:>22}: {v:.3f}" if isinstance(v, float) else
+              f"[xp_engine.play] {f.name:>22}: {v}")
+    if args.usd is not None:
+        print(f"[xp_engine.play] wrote {write_usd(args.usd, env, poses, tiles)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
