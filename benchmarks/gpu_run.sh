@@ -4,6 +4,7 @@
 set -o pipefail
 source .devw/rest/activate.sh || exit 1
 export PYTHONUNBUFFERED=1
+PY=${PY:-python3}  # the interpreter activate.sh installed into
 OUT=${OUT:-/tmp/xp_out}; mkdir -p "$OUT"
 if [ -f .devw/cuda_cache.tar.xz ] && [ -z "${NO_PREBUILT:-}" ]; then  # tools/prebuild_cuda_cache.py
   export WARP_CACHE_PATH=${WARP_CACHE_PATH:-$HOME/.cache/warp}; mkdir -p "$WARP_CACHE_PATH"
@@ -17,23 +18,23 @@ for spec in "$@"; do
   echo "=== $stage (limit ${limit}s) $(date -u +%H:%M:%S)"
   T="timeout -k 5 $limit"
   case "$stage" in
-    cold) $T python benchmarks/cold_start.py --envs 4096 --out "$OUT/cold_start.json" 2>&1 | tail -5 ;;
-    warm) $T python benchmarks/cold_start.py --envs 4096 --out "$OUT/warm_start.json" 2>&1 | tail -3 ;;
-    physics) $T python benchmarks/physics.py --envs 1024 4096 8192 --terrain flat parkour --out "$OUT/physics.json" 2>&1 | grep -v "^Module" | tail -12 ;;
-    physics4k) $T python benchmarks/physics.py --envs 4096 --terrain flat parkour --out "$OUT/physics_4096.json" 2>&1 | grep '^{' ;;
-    physics_more) $T python benchmarks/physics.py --envs 1024 8192 --terrain flat parkour --out "$OUT/physics_1024_8192.json" 2>&1 | grep '^{' ;;
-    mujoco) $T python benchmarks/physics.py --envs 4096 --terrain parkour flat --contact-path mujoco --out "$OUT/physics_mujoco.json" 2>&1 | grep '^{' ;;
+    cold) $T $PY benchmarks/cold_start.py --envs 4096 --out "$OUT/cold_start.json" 2>&1 | tail -5 ;;
+    warm) $T $PY benchmarks/cold_start.py --envs 4096 --out "$OUT/warm_start.json" 2>&1 | tail -3 ;;
+    physics) $T $PY benchmarks/physics.py --envs 1024 4096 8192 --terrain flat parkour --out "$OUT/physics.json" 2>&1 | grep -v "^Module" | tail -12 ;;
+    physics4k) $T $PY benchmarks/physics.py --envs 4096 --terrain flat parkour --out "$OUT/physics_4096.json" 2>&1 | grep '^{' ;;
+    physics_more) $T $PY benchmarks/physics.py --envs 1024 8192 --terrain flat parkour --out "$OUT/physics_1024_8192.json" 2>&1 | grep '^{' ;;
+    mujoco) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour flat --contact-path mujoco --out "$OUT/physics_mujoco.json" 2>&1 | grep '^{' ;;
     variants)
       for v in "--contact-path mujoco" "--colliders feet_trunk" "--pd-mode drive"; do
-        $T python benchmarks/physics.py --envs 4096 --terrain ${VARIANT_TERRAIN:-parkour flat} --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_variants.jsonl" ;;
-    env8k) $T python benchmarks/env_step.py --envs 8192 --eager-envs --out "$OUT/env_step_8192.json" 2>&1 | grep '^{' ;;
-    envg) $T python benchmarks/env_step.py --envs 4096 --eager-envs --out "$OUT/env_step_graph.json" 2>&1 | grep '^{' ;;
-    env) $T python benchmarks/env_step.py --envs 4096 --eager-envs 4096 --out "$OUT/env_step.json" 2>&1 | grep -v "^Module" | tail -6 ;;
-    tests) $T python -m pytest -q tests -k "cuda" -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests_cuda.txt" ;;
-    alltests) $T python -m pytest -q tests -p no:cacheprovider 2>&1 | tail -30 | tee "$OUT/tests_all.txt" ;;
-    kernels) $T python benchmarks/kernels.py --device cuda:0 --out "$OUT/kernels.json" 2>&1 | tail -12 ;;
-    depth) $T python benchmarks/depth.py --device cuda:0 --out "$OUT/depth.json" 2>&1 | tail -12 ;;
-    train) $T python -m xp_engine.train --max-iterations ${TRAIN_ITERS:-30} --log-dir "$OUT/logs" --run-name gpu --no-export 2>&1 | grep -E "xp_engine|Mean reward|terrain_level|steps/s|Iteration time|Computation|Total" | tail -40 ;;
+        $T $PY benchmarks/physics.py --envs 4096 --terrain ${VARIANT_TERRAIN:-parkour flat} --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_variants.jsonl" ;;
+    env8k) $T $PY benchmarks/env_step.py --envs 8192 --eager-envs --out "$OUT/env_step_8192.json" 2>&1 | grep '^{' ;;
+    envg) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs --out "$OUT/env_step_graph.json" 2>&1 | grep '^{' ;;
+    env) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs 4096 --out "$OUT/env_step.json" 2>&1 | grep -v "^Module" | tail -6 ;;
+    tests) $T $PY -m pytest -q tests -k "cuda" -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests_cuda.txt" ;;
+    alltests) $T $PY -m pytest -q tests -p no:cacheprovider 2>&1 | tail -30 | tee "$OUT/tests_all.txt" ;;
+    kernels) $T $PY benchmarks/kernels.py --device cuda:0 --out "$OUT/kernels.json" 2>&1 | tail -12 ;;
+    depth) $T $PY benchmarks/depth.py --device cuda:0 --out "$OUT/depth.json" 2>&1 | tail -12 ;;
+    train) $T $PY -m xp_engine.train --max-iterations ${TRAIN_ITERS:-30} --log-dir "$OUT/logs" --run-name gpu --no-export 2>&1 | grep -E "xp_engine|Mean reward|terrain_level|steps/s|Iteration time|Computation|Total" | tail -40 ;;
     *) echo "unknown stage $stage" ;;
   esac
 done

@@ -122,9 +122,9 @@ def test_step_has_no_host_sync_calls():
 
     from xp_engine.task.step_graph import StepGraphs
 
-    methods = (ParkourEnv.step, ParkourEnv._step_body, ParkourEnv._state, ParkourEnv._is_flat,
+    methods = (ParkourEnv.step, ParkourEnv._step_pre, ParkourEnv._step_post, ParkourEnv._state, ParkourEnv._is_flat,
                ParkourEnv._compute_rewards, ParkourEnv._reset_envs, ParkourEnv._compute_observations,
-               ParkourEnv._log_values, ParkourEnv.get_observations, StepGraphs.run)
+               ParkourEnv._log_values, ParkourEnv.get_observations, StepGraphs.run, StepGraphs.eager)
     for fn in methods:
         code = inspect.getsource(fn)
         for pattern in (r"\.item\(", r"\.cpu\(", r"\.nonzero\(", r"\.numpy\(", r"\.tolist\(", r"\bif .*\.any\("):

@@ -341,7 +341,7 @@ class PhysicsCore:
     @contextlib.contextmanager
     def inline_launches(self):
         """Within this context ``step`` and ``reset`` issue their kernels directly instead of replaying their
-        graphs, so that an enclosing capture (the env's whole-step graph) records them: a CUDA graph cannot be
+        graphs, so that an enclosing capture (the env's post-physics step graph) records them: a CUDA graph cannot be
         launched on a stream that is being captured."""
         saved, self._inline = self._inline, True
         try:

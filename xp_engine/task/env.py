@@ -120,8 +120,8 @@ class ParkourEnv(VecEnv):
         self._compute_observations(force_refresh=True)
         self._graphs = None
         if cfg.capture_step and self.sim.device.startswith("cuda") and self.sim.cfg.use_cuda_graph:
-            self._graphs = StepGraphs(self._step_body, self.actions, self.sim.device, self.sim.inline_launches,
-                                      generator=self.gen)
+            self._graphs = StepGraphs(self._step_pre, self.sim.step, self._step_post, self.actions, self.sim.device,
+                                      self.sim.inline_launches, generator=self.gen)
 
     # ----------------------------------------------------------------------------------------- buffers
     def _alloc_buffers(self) -> None:
@@ -199,8 +199,9 @@ class ParkourEnv(VecEnv):
         5. masked reset of the ended envs (curriculum, spawn, randomized joints);
         6. observations (heading and scandots at 10 Hz), history, extras.
 
-        On CUDA with ``EnvCfg.capture_step`` the whole step is one replayed CUDA graph per combination of the
-        host-side flags (push this step, heading refresh this step); see ``step_graph.py``.
+        On CUDA with ``EnvCfg.capture_step`` the step is three graph launches: a torch graph of the work before
+        the physics, the physics graph, a torch graph of the rest, captured per combination of the host-side
+        flags (push this step, heading refresh this step); see ``step_graph.py``.
         """
         tc = self.task_cfg
         delay = self.delay_schedule.delay_at(self.common_step_counter)
@@ -214,21 +215,26 @@ class ParkourEnv(VecEnv):
             if replayed:  # graph outputs are overwritten by the next replay: hand out a copy of the log values
                 log_vec = log_vec.clone()
         else:
-            reset, time_out, log_vec = self._step_body(actions, *key)
+            self._step_pre(actions, *key)
+            self.sim.step()
+            reset, time_out, log_vec = self._step_post(*key)
         self.common_step_counter = counter
         self.extras = {"time_outs": time_out, "log": dict(zip(self._log_names, log_vec.unbind(0)))}
         return self.get_observations(), self.rew_buf, reset, self.extras
 
-    def _step_body(self, actions: torch.Tensor, push_now: bool, refresh: bool):
-        """The device work of one step (eager or under capture); returns (reset [N] bool, time_out [N] bool,
-        log values [L])."""
-        tc, sim = self.task_cfg, self.sim
+    def _step_pre(self, actions: torch.Tensor, push_now: bool, refresh: bool) -> None:
+        """Device work before the physics (eager or under capture): clip, delay, joint targets."""
+        tc = self.task_cfg
         clipped = torch.clamp(actions, -tc.action_clip, tc.action_clip)
         self.delay.push(clipped)
-        applied = self.delay.delayed(self._delay_steps)
-        self.actions.copy_(applied)
-        torch.add(self.default_dof_pos, applied, alpha=tc.action_scale, out=sim.joint_pos_target)
-        sim.step()
+        self.actions.copy_(self.delay.delayed(self._delay_steps))
+        torch.add(self.default_dof_pos, self.actions, alpha=tc.action_scale, out=self.sim.joint_pos_target)
+
+    def _step_post(self, push_now: bool, refresh: bool):
+        """Device work after the physics (eager or under capture); returns (reset [N] bool, time_out [N] bool,
+        log values [L])."""
+        tc, sim = self.task_cfg, self.sim
+        applied = self.actions
         self._episode_length += 1
         due = command_resample_due(self._episode_length, tc.command_resample_steps)
         resample_commands(self.v_cmd, due, tc.v_cmd_range_mps, generator=self.gen)

@@ -27,8 +27,9 @@ class EnvCfg:
     the joint limits."""
     seed: int = 1
     capture_step: bool = True
-    """On CUDA, replay the whole policy step (task code, kernels, physics) as one CUDA graph per host-flag
-    combination (``step_graph.py``); off, or on CPU, the step runs eagerly. Same results either way, up to
+    """On CUDA, replay the policy step as two torch graphs (task code and kernels before and after the physics)
+    around the physics graph, per host-flag combination (``step_graph.py``); off, or on CPU, the step runs
+    eagerly. Same results either way, up to
     the random stream."""
 
     def __post_init__(self) -> None:
