@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -90,9 +89,10 @@ def main(argv=None) -> int:
     run = args.run_name or time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{task}"
     log_dir = os.path.join(args.log_dir, run)
     os.makedirs(log_dir, exist_ok=True)
-    with open(os.path.join(log_dir, "config.json"), "w") as f:
-        json.dump({"task": task, "env": env_cfg, "ppo": ppo_cfg, "args": vars(args)}, f, indent=2,
-                  default=_json_default)
+    from xp_engine.learning.policy_io import RUN_CONFIG_FILE, write_json_atomic
+
+    write_json_atomic({"task": task, "env": env_cfg, "ppo": ppo_cfg, "args": vars(args)},
+                      os.path.join(log_dir, RUN_CONFIG_FILE), default=_json_default)
 
     print(f"[xp_engine.train] task={task} num_envs={num_envs} iterations={iters} device={device} log_dir={log_dir}")
     t0 = time.perf_counter()

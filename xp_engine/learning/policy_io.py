@@ -48,13 +48,14 @@ def policy_io_spec(env, ppo_cfg: PPOCfg, task: str) -> dict:
     }
 
 
-def write_json_atomic(obj: dict, path: str | os.PathLike) -> None:
-    """Write ``obj`` as JSON through a temp file in the same folder and a rename."""
+def write_json_atomic(obj: dict, path: str | os.PathLike, default: Callable | None = None) -> None:
+    """Write ``obj`` as JSON (``default`` as in ``json.dump``) through a temp file in the same folder and a
+    rename."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=".json", dir=path.parent)
     try:
         with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=2)
+            json.dump(obj, f, indent=2, default=default)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
