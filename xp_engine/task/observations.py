@@ -173,20 +173,14 @@ def write_proprio(
         last_action: Newest policy action (``ActionDelayBuffer.latest()``), [N, 12].
         contact_filt: [N, 4] bool.
     """
-    out[:, ANG_VEL] = base_ang_vel_b * ANG_VEL_SCALE
-    out[:, 3] = roll
-    out[:, 4] = pitch
-    out[:, ZERO_YAW] = 0.0
-    out[:, DELTA_YAW] = delta_yaw
-    out[:, DELTA_NEXT_YAW] = delta_next_yaw
-    out[:, ZERO_CMD] = 0.0
-    out[:, V_CMD] = v_cmd
-    out[:, PARKOUR_FLAG] = (~is_flat).to(out.dtype)
-    out[:, FLAT_FLAG] = is_flat.to(out.dtype)
-    out[:, DOF_POS] = dof_pos - default_dof_pos
-    out[:, DOF_VEL] = dof_vel * DOF_VEL_SCALE
-    out[:, LAST_ACTION] = last_action
-    out[:, CONTACT] = contact_filt.to(out.dtype) - 0.5
+    dt = out.dtype
+    zeros = torch.zeros(out.shape[0], 2, dtype=dt, device=out.device)
+    flat = is_flat.to(dt).unsqueeze(1)
+    col = [t.to(dt).unsqueeze(1) for t in (roll, pitch, delta_yaw, delta_next_yaw, v_cmd)]
+    # one concatenation into ``out`` (columns in the table's order) instead of a kernel per column block
+    torch.cat([base_ang_vel_b * ANG_VEL_SCALE, col[0], col[1], zeros[:, :1], col[2], col[3], zeros, col[4],
+               1.0 - flat, flat, dof_pos - default_dof_pos, dof_vel * DOF_VEL_SCALE, last_action,
+               contact_filt.to(dt) - 0.5], dim=1, out=out)
 
 
 def write_priv_explicit(out: torch.Tensor, base_lin_vel_b: torch.Tensor) -> None:
