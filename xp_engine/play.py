@@ -75,18 +75,10 @@ def play(env, policy, num_steps: int, *, record_poses: bool = False):
 
 def write_usd(path: str, env, poses, tiles) -> str:
     """Write the played rollout (terrain + robots, one time code per policy step) to ``path``."""
-    from xp_engine.usd.rollout_usd import add_robots, link_shapes
-    from xp_engine.usd.stage import new_stage, save_stage
-    from xp_engine.usd.terrain_usd import add_terrain, sub_terrain_name
+    from xp_engine.usd.rollout_usd import write_rollout_stage
 
-    stage = new_stage(time_codes_per_second=1.0 / env.step_dt, end_time_code=poses.shape[0] - 1)
-    add_terrain(stage, env.terrain)
-    add_robots(stage, poses, link_shapes(env.sim), env.sim.body_names,
-               tile_names=[sub_terrain_name(env.terrain, r, c) for r, c in tiles],
-               foot_bodies=tuple(env.sim.foot_bodies))
-    stage.GetRootLayer().customLayerData = {"xp_engine_actions": "policy", "xp_engine_num_envs": env.num_envs,
-                                            "xp_engine_policy_dt_s": env.step_dt}
-    return str(save_stage(stage, path))
+    return str(write_rollout_stage(path, env.terrain, env.sim, poses, tiles, actions="policy",
+                                   policy_dt_s=env.step_dt))
 
 
 def parse_args(argv=None) -> argparse.Namespace:

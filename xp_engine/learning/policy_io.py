@@ -14,13 +14,12 @@ import dataclasses
 import io
 import json
 import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 import torch
 
-from xp_engine.learning.ppo import PPOCfg
+from xp_engine.learning.ppo import PPOCfg, atomic_write
 
 POLICY_IO_FILE = "policy_io.json"
 RUN_CONFIG_FILE = "config.json"
@@ -49,18 +48,13 @@ def policy_io_spec(env, ppo_cfg: PPOCfg, task: str) -> dict:
 
 
 def write_json_atomic(obj: dict, path: str | os.PathLike, default: Callable | None = None) -> None:
-    """Write ``obj`` as JSON (``default`` as in ``json.dump``) through a temp file in the same folder and a
-    rename."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=".json", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
+    """Write ``obj`` as JSON (``default`` as in ``json.dump``) through ``ppo.atomic_write``."""
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w") as f:
             json.dump(obj, f, indent=2, default=default)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+
+    atomic_write(str(path), write, suffix=".json")
 
 
 def ppo_cfg_from_dict(d: dict) -> PPOCfg:

@@ -71,18 +71,24 @@ class PPOCfg:
         return dataclasses.replace(self, **kw)
 
 
-def atomic_torch_save(obj, path: str) -> None:
-    """torch.save to a temp file in the same folder, then rename: a crash never leaves half a checkpoint."""
+def atomic_write(path: str, write, suffix: str = "") -> None:
+    """``write(tmp_path)`` into a temp file in ``path``'s folder, then rename it to ``path``: a crash never leaves
+    a half-written file under the final name (the temp file is removed on failure)."""
     folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=".pt", dir=folder)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=suffix, dir=folder)
     os.close(fd)
     try:
-        torch.save(obj, tmp)
+        write(tmp)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.remove(tmp)
         raise
+
+
+def atomic_torch_save(obj, path: str) -> None:
+    """torch.save through ``atomic_write``."""
+    atomic_write(path, lambda tmp: torch.save(obj, tmp), suffix=".pt")
 
 
 def make_runner(env, cfg: PPOCfg, log_dir: str | None, device: str):

@@ -303,13 +303,27 @@ def export_rollout(out_path: str | os.PathLike, *, terrain_map: TerrainMap, num_
     core = PhysicsCore(cfg, terrain=terrain_map, spawn_xyz_m=spawn)
     poses = simulate_rollout(core, source, num_steps)
 
-    stage = new_stage(time_codes_per_second=1.0 / cfg.policy_dt_s, end_time_code=num_steps)
+    saved = write_rollout_stage(path, terrain_map, core, poses, tiles, actions=actions, policy_dt_s=cfg.policy_dt_s,
+                                camera_cfg=camera_cfg, color_by=color_by, layer_data=layer_data)
+    return RolloutResult(path=saved, num_steps=num_steps, body_names=tuple(core.body_names), poses=poses)
+
+
+def write_rollout_stage(out_path: str | os.PathLike, terrain_map: TerrainMap, core, poses: np.ndarray,
+                        tiles: list[tuple[int, int]], *, actions: str, policy_dt_s: float,
+                        camera_cfg: DepthCameraCfg | None = None, color_by: str = "height",
+                        layer_data: dict | None = None) -> Path:
+    """Write terrain + robots (one time code per row of ``poses`` [T + 1, N, B, 7]) to ``out_path``.
+
+    ``core`` is the ``PhysicsCore`` that produced the poses (link shapes, names, feet); ``tiles`` the (row, col)
+    sub-terrain each env started on; ``actions`` names the action source in the layer data.
+    """
+    stage = new_stage(time_codes_per_second=1.0 / policy_dt_s, end_time_code=poses.shape[0] - 1)
     add_terrain(stage, terrain_map, color_by=color_by)
     add_robots(stage, poses, link_shapes(core), core.body_names, camera_cfg=camera_cfg,
                tile_names=[sub_terrain_name(terrain_map, r, c) for r, c in tiles],
                foot_bodies=tuple(core.foot_bodies))
-    data = {"xp_engine_actions": actions, "xp_engine_num_envs": num_envs, "xp_engine_policy_dt_s": cfg.policy_dt_s}
+    data = {"xp_engine_actions": actions, "xp_engine_num_envs": int(poses.shape[1]),
+            "xp_engine_policy_dt_s": policy_dt_s}
     data.update(layer_data or {})
     stage.GetRootLayer().customLayerData = data
-    return RolloutResult(path=save_stage(stage, path), num_steps=num_steps, body_names=tuple(core.body_names),
-                         poses=poses)
+    return save_stage(stage, out_path)
