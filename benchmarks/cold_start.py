@@ -44,7 +44,8 @@ def main() -> None:
     sync(device)
     t_first = time.perf_counter() - T0
     rec = {"bench": "cold_start", "task": args.task, "num_envs": args.envs, "import_s": t_import,
-           "env_built_s": t_build, "first_step_s": t_first, "kernel_cache_entries_before": cached_modules}
+           "env_built_s": t_build, "first_step_s": t_first, "kernel_cache_entries_before": cached_modules,
+           "env_phases_s": env.build_timer.seconds, "sim_phases_s": env.sim.build_timer.seconds}
     write_json([rec], device_info(device), args.out)
 
 

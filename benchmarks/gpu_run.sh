@@ -3,7 +3,7 @@
 #   bash benchmarks/gpu_run.sh cold physics env tests kernels depth train
 set -o pipefail
 source .devw/rest/activate.sh || exit 1
-export PYTHONUNBUFFERED=1
+export PYTHONUNBUFFERED=1 XP_ENGINE_BUILD_LOG=${XP_ENGINE_BUILD_LOG:-1}
 PY=${PY:-python3}  # the interpreter activate.sh installed into
 OUT=${OUT:-/tmp/xp_out}; mkdir -p "$OUT"
 if [ -f .devw/cuda_cache.tar.xz ] && [ -z "${NO_PREBUILT:-}" ]; then  # tools/prebuild_cuda_cache.py
@@ -18,10 +18,10 @@ for spec in "$@"; do
   echo "=== $stage (limit ${limit}s) $(date -u +%H:%M:%S)"
   T="timeout -k 5 $limit"
   case "$stage" in
-    cold) $T $PY benchmarks/cold_start.py --envs 4096 --out "$OUT/cold_start.json" 2>&1 | tail -5 ;;
+    cold) $T $PY benchmarks/cold_start.py --envs 4096 --out "$OUT/cold_start.json" 2>&1 | grep -v "Warning\|CollisionPipeline(" ;;
     warm) $T $PY benchmarks/cold_start.py --envs 4096 --out "$OUT/warm_start.json" 2>&1 | tail -3 ;;
     physics) $T $PY benchmarks/physics.py --envs 1024 4096 8192 --terrain flat parkour --out "$OUT/physics.json" 2>&1 | grep -v "^Module" | tail -12 ;;
-    physics4k) $T $PY benchmarks/physics.py --envs 4096 --terrain flat parkour --out "$OUT/physics_4096.json" 2>&1 | grep '^{' ;;
+    physics4k) $T $PY benchmarks/physics.py --envs 4096 --terrain flat parkour --out "$OUT/physics_4096.json" 2>&1 | grep '^{\|^\[' ;;
     physics_more) $T $PY benchmarks/physics.py --envs 1024 8192 --terrain flat parkour --out "$OUT/physics_1024_8192.json" 2>&1 | grep '^{' ;;
     mujoco) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour flat --contact-path mujoco --out "$OUT/physics_mujoco.json" 2>&1 | grep '^{' ;;
     variants)
@@ -29,7 +29,7 @@ for spec in "$@"; do
         $T $PY benchmarks/physics.py --envs 4096 --terrain ${VARIANT_TERRAIN:-parkour flat} --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_variants.jsonl" ;;
     env8k) $T $PY benchmarks/env_step.py --envs 8192 --eager-envs --out "$OUT/env_step_8192.json" 2>&1 | grep '^{' ;;
     envg) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs --out "$OUT/env_step_graph.json" 2>&1 | grep '^{' ;;
-    env) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs 4096 --out "$OUT/env_step.json" 2>&1 | grep -v "^Module" | tail -6 ;;
+    env) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs 4096 --out "$OUT/env_step.json" 2>&1 | grep '^{\|^\[' ;;
     tests) $T $PY -m pytest -q tests -k "cuda" -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests_cuda.txt" ;;
     alltests) $T $PY -m pytest -q tests -p no:cacheprovider 2>&1 | tail -30 | tee "$OUT/tests_all.txt" ;;
     kernels) $T $PY benchmarks/kernels.py --device cuda:0 --out "$OUT/kernels.json" 2>&1 | tail -12 ;;

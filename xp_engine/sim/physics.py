@@ -22,6 +22,7 @@ import torch
 import warp as wp
 
 from xp_engine.sim import kernels as K
+from xp_engine.sim.build_timer import BuildTimer
 from xp_engine.sim.config import SimCfg
 from xp_engine.sim.robot import a1_urdf_path
 from xp_engine.terrain.map import TerrainMap
@@ -117,6 +118,7 @@ class PhysicsCore:
             torch.cuda.set_stream(torch.cuda.ExternalStream(wp.get_stream(self.device).cuda_stream,
                                                             device=self.torch_device))
 
+        timer = self.build_timer = BuildTimer("sim")
         robot = newton.ModelBuilder()
         newton.solvers.SolverMuJoCo.register_custom_attributes(robot)
         robot.default_shape_cfg.mu = cfg.friction
@@ -142,6 +144,7 @@ class PhysicsCore:
         self._configure_robot(robot, newton, lift_m)
         self.effort_limit_nm = np.asarray(robot.joint_effort_limit[6:], dtype=np.float32)
 
+        timer.mark("robot")
         scene = newton.ModelBuilder()
         scene.rigid_gap = cfg.contact_gap_m
         scene.replicate(robot, n)
@@ -154,13 +157,17 @@ class PhysicsCore:
             scene.add_shape_heightfield(xform=xf, heightfield=hf, cfg=newton.ModelBuilder.ShapeConfig(mu=cfg.friction),
                                         label="terrain")
         self.terrain = terrain
+        timer.mark("replicate")
         self.model = scene.finalize(device=self.device)
+        timer.mark("finalize")
         self.shapes_per_env = robot.shape_count
         self._newton = newton
         self._build_solver(newton)
+        timer.mark("solver")
         self._build_buffers(spawn_xyz_m)
         self._build_sensors(newton)
         self._bind_views()
+        timer.mark("buffers_sensors")
         self.use_graph = cfg.use_cuda_graph and wp.get_device(self.device).is_cuda
         self._step_graph = self._reset_graph = None
         self._inline = False
@@ -168,6 +175,8 @@ class PhysicsCore:
         self.reset()
         self._simulate()  # warm-up: compiles kernels, allocates lazy solver buffers
         self.reset()
+        wp.synchronize_device(self.device)
+        timer.mark("warmup")
         if self.use_graph:
             with wp.ScopedCapture(device=self.device) as cap:
                 self._simulate()
@@ -175,6 +184,7 @@ class PhysicsCore:
             with wp.ScopedCapture(device=self.device) as cap:
                 self._reset_impl()
             self._reset_graph = cap.graph
+            timer.mark("capture")
         self.overflow_count.zero_()
         self.reset_mask[:] = False
 

@@ -31,6 +31,7 @@ from xp_engine.kernels.common import upload_heights
 from xp_engine.kernels.edges import compute_edge_mask, feet_on_edge
 from xp_engine.kernels.scandots import ScandotGrid, noisy_elevation_map_noise, sample_scandots
 from xp_engine.sim.physics import PhysicsCore
+from xp_engine.sim.build_timer import BuildTimer
 from xp_engine.task import goals as G
 from xp_engine.task import observations as O
 from xp_engine.task.commands import command_resample_due, resample_commands
@@ -58,7 +59,9 @@ class ParkourEnv(VecEnv):
     def __init__(self, cfg: EnvCfg, terrain: TerrainMap | None = None):
         self.cfg = cfg
         tc = self.task_cfg = cfg.task
+        timer = self.build_timer = BuildTimer("env")
         self.terrain = terrain if terrain is not None else generate_terrain(cfg.terrain)
+        timer.mark("terrain")
         n = self.num_envs = cfg.sim.num_envs
         self.num_actions = 12
         self.max_episode_length = tc.max_episode_steps
@@ -71,6 +74,7 @@ class ParkourEnv(VecEnv):
         levels = initial_levels(n, min(tc.max_init_level, tm.num_rows - 1), generator=gen_cpu)
         spawn = tm.spawn_xyz_m[levels.numpy(), cols.numpy()]
         self.sim = PhysicsCore(cfg.sim, terrain=tm, spawn_xyz_m=spawn)
+        timer.mark("sim")
         dev = self.device = self.sim.torch_device
         self.gen = torch.Generator(device=dev).manual_seed(cfg.seed)
         self.terrain_cols = cols.to(dev)
@@ -118,10 +122,12 @@ class ParkourEnv(VecEnv):
         everyone = torch.ones(n, dtype=torch.bool, device=dev)
         self._reset_envs(everyone, update_curriculum=False)
         self._compute_observations(force_refresh=True)
+        timer.mark("task_buffers_first_obs")
         self._graphs = None
         if cfg.capture_step and self.sim.device.startswith("cuda") and self.sim.cfg.use_cuda_graph:
             self._graphs = StepGraphs(self._step_pre, self.sim.step, self._step_post, self.actions, self.sim.device,
                                       self.sim.inline_launches, generator=self.gen)
+            timer.mark("step_capture")
 
     # ----------------------------------------------------------------------------------------- buffers
     def _alloc_buffers(self) -> None:
