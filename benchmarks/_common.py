@@ -72,3 +72,42 @@ def run_cases(cases, header: dict, out: str | None) -> list[dict]:
         write_json(records[-1:], header, None)
         write_json(records, header, out, print_records=False)
     return records
+
+
+class FallReset:
+    """Puts robots that fell back on their reset pose, on the device, without host synchronization.
+
+    A robot has fallen when its trunk is less than ``min_clearance_m`` above the terrain cell under it (nearest
+    cell), its trunk z axis is tilted more than 60 degrees from vertical, or its root state is not finite. This is
+    what any training loop does with fallen robots; benchmarks apply it so that "walking" robots are measured, not a
+    growing heap of fallen ones. ``count`` (a device tensor) accumulates the resets.
+    """
+
+    def __init__(self, core, terrain=None, min_clearance_m: float = 0.15):
+        import torch
+
+        self.core, self.min_clearance_m = core, min_clearance_m
+        dev = core.torch_device
+        self.count = torch.zeros((), dtype=torch.long, device=dev)
+        self.heights = None
+        if terrain is not None:
+            self.heights = torch.as_tensor(terrain.heights_m, device=dev, dtype=torch.float32)
+            self.origin = torch.as_tensor(terrain.origin_xy_m, device=dev, dtype=torch.float32)
+            self.cell_m = float(terrain.cell_m)
+            self.max_idx = torch.tensor(terrain.heights_m.shape, device=dev) - 1
+
+    def __call__(self) -> None:
+        import torch
+
+        pos, quat = self.core.root_pos_w, self.core.root_quat_w  # xyzw
+        finite = torch.isfinite(pos).all(dim=1) & torch.isfinite(quat).all(dim=1)
+        ground = torch.zeros_like(pos[:, 2])
+        if self.heights is not None:
+            idx = torch.round((torch.nan_to_num(pos[:, :2]) - self.origin) / self.cell_m).long()
+            idx = torch.minimum(idx.clamp(min=0), self.max_idx)
+            ground = self.heights[idx[:, 0], idx[:, 1]]
+        up_z = 1.0 - 2.0 * (quat[:, 0] ** 2 + quat[:, 1] ** 2)  # z component of the trunk's z axis
+        fallen = ~finite | ~(pos[:, 2] - ground > self.min_clearance_m) | ~(up_z > 0.5)
+        self.core.reset_mask.copy_(fallen)
+        self.core.reset()
+        self.count += fallen.sum()

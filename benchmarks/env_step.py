@@ -2,8 +2,9 @@
 
     python benchmarks/env_step.py --device cuda:0 --envs 4096 8192 --out env_step.json
 
-The raw figure steps ``env.sim`` alone (the captured physics graph plus writing the joint targets); the env
-figure calls ``env.step(actions)`` with fixed random actions. Warm-up is excluded. Workload check: rewards
+The raw figure steps ``env.sim`` alone (the captured physics graph plus writing the joint targets, with fallen robots
+put back on their reset pose by ``FallReset``, as the env resets them); the env figure calls ``env.step(actions)``
+with fixed random actions. Warm-up is excluded. Workload check: rewards
 finite, most robots standing, observations finite.
 """
 
@@ -16,7 +17,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import torch  # noqa: E402
 
-from _common import Timer, device_info, run_cases  # noqa: E402
+from _common import FallReset, Timer, device_info, run_cases  # noqa: E402
 
 
 def run_case(args, n: int, capture: bool) -> dict:
@@ -36,10 +37,12 @@ def run_case(args, n: int, capture: bool) -> dict:
     finite = bool(torch.isfinite(rew).all()) and bool(torch.isfinite(obs["teacher"]).all())
     target = env.sim.joint_pos_target
     q = env.default_dof_pos + 0.25 * actions
+    fall_reset = FallReset(env.sim, env.terrain)
     with Timer(env.sim.device) as t_raw:
         for _ in range(args.steps):
             target.copy_(q)
             env.sim.step()
+            fall_reset()
     env_sps, raw_sps = n * args.steps / t_env.seconds, n * args.steps / t_raw.seconds
     graphs = env._graphs
     rec = {"bench": "env_step", "task": args.task, "num_envs": n, "steps": args.steps,
@@ -47,7 +50,8 @@ def run_case(args, n: int, capture: bool) -> dict:
            "graph_replays": 0 if graphs is None else graphs.replays,
            "env_steps_per_s": env_sps, "raw_physics_steps_per_s": raw_sps, "env_over_raw": env_sps / raw_sps,
            "env_ms_per_step": 1e3 * t_env.seconds / args.steps, "raw_ms_per_step": 1e3 * t_raw.seconds / args.steps,
-           "finite": finite, "mean_reward": float(rew.mean()), "resets_in_last_step": int(done.sum())}
+           "finite": finite, "mean_reward": float(rew.mean()), "resets_in_last_step": int(done.sum()),
+           "raw_resets_per_env_per_step": float(fall_reset.count) / (n * args.steps)}
     if not finite:
         rec["warning"] = "workload check failed: non-finite rewards or observations"
     return rec

@@ -2,7 +2,10 @@
 
 The robots walk (a scripted in-place trot, or random joint targets) on flat ground or on the parkour map,
 spread over the courses. Warm-up (kernel compile, graph capture, first steps) is excluded and reported apart.
-Workload check: the fraction of robots still standing (trunk > 0.15 m above the ground under it, finite).
+Robots that fall are put back on their spawn pose inside the timed loop, as a training loop would (``FallReset``:
+trunk < 0.15 m above the ground, tilted > 60 degrees, or not finite; ``--no-reset-fallen`` measures the growing
+heap of fallen robots instead). Workload check: the fraction of robots standing at the end, and the resets per env
+per simulated second.
 
     python benchmarks/physics.py --device cuda:0 --envs 1024 4096 8192 --terrain flat parkour --out physics.json
 """
@@ -18,7 +21,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from _common import Timer, device_info, run_cases  # noqa: E402
+from _common import FallReset, Timer, device_info, run_cases  # noqa: E402
 
 
 def spawn_on_map(terrain, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -44,7 +47,8 @@ def run_case(args, n: int, terrain_kind: str) -> dict:
         terrain = generate_terrain(default_terrain_cfg())
         spawn = spawn_on_map(terrain, n, np.random.default_rng(0))
     cfg = SimCfg(num_envs=n, device=args.device, pd_mode=args.pd_mode, contact_path=args.contact_path,
-                 terrain_colliders=args.colliders, nconmax=args.nconmax, njmax=args.njmax)
+                 terrain_colliders=args.colliders, nconmax=args.nconmax, njmax=args.njmax,
+                 collision_args=dict(args.collision_arg))
     t0 = time.perf_counter()
     core = PhysicsCore(cfg, terrain=terrain, spawn_xyz_m=spawn)
     build_s = time.perf_counter() - t0
@@ -57,14 +61,21 @@ def run_case(args, n: int, terrain_kind: str) -> dict:
         else:
             random_targets(default, gen, out=core.joint_pos_target)
 
+    fall_reset = FallReset(core, terrain) if args.reset_fallen else None
     for k in range(args.warmup):
         act(k)
         core.step()
+        if fall_reset is not None:
+            fall_reset()
     core.overflow_count.zero_()
+    if fall_reset is not None:
+        fall_reset.count.zero_()
     with Timer(core.device) as tm:
         for k in range(args.steps):
             act(k)
             core.step()
+            if fall_reset is not None:
+                fall_reset()
     ground = 0.0 if terrain is None else torch.as_tensor(
         terrain.height_at(core.root_pos_w[:, :2].cpu().numpy()), device=core.torch_device)
     clearance = core.root_pos_w[:, 2] - ground
@@ -72,16 +83,31 @@ def run_case(args, n: int, terrain_kind: str) -> dict:
     rec = {
         "bench": "physics", "num_envs": n, "terrain": terrain_kind, "actions": args.actions, "pd_mode": args.pd_mode,
         "contact_path": args.contact_path, "colliders": args.colliders, "steps": args.steps,
+        "reset_fallen": args.reset_fallen, "collision_args": dict(args.collision_arg),
         "policy_steps_per_s": n * args.steps / tm.seconds,
         "physics_steps_per_s": n * args.steps * cfg.decimation / tm.seconds,
         "ms_per_policy_step": 1e3 * tm.seconds / args.steps, "build_and_warmup_s": build_s,
         "standing_fraction": float(standing.float().mean()),
         "overflow_substeps_per_env": float(core.overflow_count.float().mean()),
+        "resets_per_env_per_s": (float(fall_reset.count) / (n * args.steps * cfg.policy_dt_s)
+                                 if fall_reset is not None else None),
     }
     if rec["standing_fraction"] < 0.5:
         rec["warning"] = "workload check failed: fewer than half the robots are standing"
     del core
     return rec
+
+
+def _key_value(text: str) -> tuple[str, object]:
+    import json
+
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (VALUE as JSON, e.g. reduce_contacts=false), got {text!r}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
 
 
 def main() -> None:
@@ -95,6 +121,10 @@ def main() -> None:
     p.add_argument("--colliders", default="all", choices=["all", "feet_trunk", "feet"])
     p.add_argument("--nconmax", type=int, default=48)
     p.add_argument("--njmax", type=int, default=160)
+    p.add_argument("--reset-fallen", action=argparse.BooleanOptionalAction, default=True,
+                   help="put fallen robots back on their spawn pose inside the timed loop (default on)")
+    p.add_argument("--collision-arg", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+                   help="extra newton.CollisionPipeline argument (SimCfg.collision_args), VALUE as JSON, repeatable")
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--warmup", type=int, default=20)
     p.add_argument("--out", default=None)

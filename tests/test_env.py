@@ -163,7 +163,8 @@ def test_cuda_graph_step_matches_eager_step():
         (o0, r0, d0, e0), (o1, r1, d1, e1) = outs
         assert not d0.any() and not d1.any(), f"a standing robot was reset at step {k}"
         torch.testing.assert_close(r1, r0, rtol=1e-5, atol=1e-6)
-        torch.testing.assert_close(o1["teacher"], o0["teacher"], rtol=1e-5, atol=1e-5)
+        # contact forces are summed with atomics in a run-dependent order: agreement to float32 round-off, not bits
+        torch.testing.assert_close(o1["teacher"], o0["teacher"], rtol=1e-4, atol=1e-4)
         for key, value in e0["log"].items():
             torch.testing.assert_close(e1["log"][key], value, rtol=1e-5, atol=1e-6)
     assert envs[1]._graphs.enabled and envs[1]._graphs.replays >= 10

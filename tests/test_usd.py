@@ -8,7 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from pxr import Gf, Usd, UsdGeom
+
+pytest.importorskip("pxr", reason="usd-core is not installed (the GPU machine's bundle has no pxr)")
+from pxr import Gf, Usd, UsdGeom  # noqa: E402
 
 from xp_engine.export_usd import main as export_main
 from xp_engine.terrain import TerrainCfg, generate_terrain

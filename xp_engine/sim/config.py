@@ -59,6 +59,9 @@ class SimCfg:
     """Let mujoco_warp printf its capacity warnings from the device (off: overflows are counted in
     ``PhysicsCore.overflow_count`` instead, without flooding the log)."""
     extra_solver_args: dict = field(default_factory=dict)
+    """Extra keyword arguments of ``newton.solvers.SolverMuJoCo``."""
+    collision_args: dict = field(default_factory=dict)
+    """Extra keyword arguments of ``newton.CollisionPipeline`` (e.g. ``max_triangle_pairs``, ``reduce_contacts``)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.num_envs, int) or self.num_envs < 1:
@@ -77,6 +80,9 @@ class SimCfg:
             raise ValueError("SimCfg.kp_nm_per_rad and kd_nms_per_rad must be >= 0")
         if self.cone not in ("pyramidal", "elliptic"):
             raise ValueError(f"SimCfg.cone must be 'pyramidal' or 'elliptic', got {self.cone!r}")
+        for name in ("extra_solver_args", "collision_args"):
+            if not isinstance(getattr(self, name), dict):
+                raise ValueError(f"SimCfg.{name} must be a dict of keyword arguments, got {getattr(self, name)!r}")
         if self.device is not None and not isinstance(self.device, str):
             raise ValueError(f"SimCfg.device must be a string such as 'cpu' or 'cuda:0', got {self.device!r}")
 

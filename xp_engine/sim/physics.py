@@ -237,7 +237,9 @@ class PhysicsCore:
         self.state_0, self.state_1 = self.model.state(), self.model.state()
         self.control = self.model.control()
         rigid_max = self.solver.get_max_contact_count() if cfg.contact_path == "mujoco" else None
-        self.pipeline = newton.CollisionPipeline(self.model, rigid_contact_max=rigid_max, soft_contact_max=0)
+        pipe_args = dict(rigid_contact_max=rigid_max, soft_contact_max=0)
+        pipe_args.update(cfg.collision_args)
+        self.pipeline = newton.CollisionPipeline(self.model, **pipe_args)
         self.contacts = self.pipeline.contacts()
         kinds = self.solver.ObservableKind
         self.obs_substep = self.solver.observables({kinds.OVERFLOW}, contacts=self.contacts)
