@@ -46,6 +46,22 @@ def test_packaged_a1_mass_and_leg_geometry(device):
     core.reset_joint_pos[:] = torch.tensor(core.cfg.default_joint_pos_rad)
 
 
+def test_hip_cylinders_collide_as_capsules_by_default():
+    """The reference's replace_cylinder_with_capsule: the A1's 8 hip/shoulder cylinders become capsules with the
+    same radius and half-height; SimCfg(cylinders_as_capsules=False) keeps the file's cylinders."""
+    import newton
+
+    core = core_for("cpu")
+    kinds = core.model.shape_type.numpy()[: core.shapes_per_env]
+    scale = core.model.shape_scale.numpy()[: core.shapes_per_env]
+    capsules = np.flatnonzero(kinds == int(newton.GeoType.CAPSULE))
+    assert len(capsules) == 8 and not np.any(kinds == int(newton.GeoType.CYLINDER))
+    assert {round(float(r), 3) for r in scale[capsules, 0]} == {0.046, 0.041}  # a1.urdf hip / shoulder radii
+    kept = PhysicsCore(SimCfg(num_envs=1, device="cpu", cylinders_as_capsules=False))
+    kinds_kept = kept.model.shape_type.numpy()[: kept.shapes_per_env]
+    assert np.array_equal(np.flatnonzero(kinds_kept == int(newton.GeoType.CYLINDER)), capsules)
+
+
 def test_default_pose_stands_for_two_seconds(device):
     core = core_for(device)
     for _ in range(100):  # 100 policy steps x 20 ms = 2 s

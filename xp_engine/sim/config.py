@@ -45,6 +45,9 @@ class SimCfg:
     """Spacing of the default spawn grid when no spawn positions are given [m]."""
     contact_path: str = "newton"
     terrain_colliders: str = "all"
+    cylinders_as_capsules: bool = True
+    """Collide the robot file's cylinders (the A1's hip and shoulder) as capsules of the same radius and axis
+    length, as the reference does (Isaac Gym ``replace_cylinder_with_capsule``)."""
     contact_gap_m: float = 0.005
     """Contact detection gap [m]: pairs closer than this become (inactive) MuJoCo contacts. Newton's default 0.1 m
     multiplies the contact count (a folded A1 leg has ~70 candidate contacts within 10 cm) and the solver cost."""

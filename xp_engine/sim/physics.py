@@ -210,6 +210,10 @@ class PhysicsCore:
         # Which robot shapes collide (with the terrain: worlds never collide with each other, self-collision is off).
         keep = {"all": None, "feet": set(), "feet_trunk": {0}}[cfg.terrain_colliders]
         collide_bit = int(newton.ShapeFlags.COLLIDE_SHAPES)
+        if cfg.cylinders_as_capsules:  # same (radius, half-height) layout, same local Z axis
+            for s in range(robot.shape_count):
+                if int(robot.shape_type[s]) == int(newton.GeoType.CYLINDER):
+                    robot.shape_type[s] = newton.GeoType.CAPSULE
         for s in range(robot.shape_count):
             body = robot.shape_body[s]
             size = robot.shape_scale[s]
