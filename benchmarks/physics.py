@@ -48,7 +48,7 @@ def run_case(args, n: int, terrain_kind: str) -> dict:
         spawn = spawn_on_map(terrain, n, np.random.default_rng(0))
     cfg = SimCfg(num_envs=n, device=args.device, pd_mode=args.pd_mode, contact_path=args.contact_path,
                  terrain_colliders=args.colliders, nconmax=args.nconmax, njmax=args.njmax,
-                 collision_args=dict(args.collision_arg))
+                 collision_args=dict(args.collision_arg), **dict(args.sim_arg))
     t0 = time.perf_counter()
     core = PhysicsCore(cfg, terrain=terrain, spawn_xyz_m=spawn)
     build_s = time.perf_counter() - t0
@@ -83,7 +83,7 @@ def run_case(args, n: int, terrain_kind: str) -> dict:
     rec = {
         "bench": "physics", "num_envs": n, "terrain": terrain_kind, "actions": args.actions, "pd_mode": args.pd_mode,
         "contact_path": args.contact_path, "colliders": args.colliders, "steps": args.steps,
-        "reset_fallen": args.reset_fallen, "collision_args": dict(args.collision_arg),
+        "reset_fallen": args.reset_fallen, "collision_args": dict(args.collision_arg), "sim_args": dict(args.sim_arg),
         "policy_steps_per_s": n * args.steps / tm.seconds,
         "physics_steps_per_s": n * args.steps * cfg.decimation / tm.seconds,
         "ms_per_policy_step": 1e3 * tm.seconds / args.steps, "build_and_warmup_s": build_s,
@@ -125,11 +125,21 @@ def main() -> None:
                    help="put fallen robots back on their spawn pose inside the timed loop (default on)")
     p.add_argument("--collision-arg", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
                    help="extra newton.CollisionPipeline argument (SimCfg.collision_args), VALUE as JSON, repeatable")
+    p.add_argument("--sim-arg", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+                   help="another SimCfg field, VALUE as JSON (e.g. cylinders_as_capsules=false), repeatable")
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--warmup", type=int, default=20)
     p.add_argument("--out", default=None)
     args = p.parse_args()
+    import dataclasses
+
+    from xp_engine.sim import SimCfg
     from xp_engine.sim.physics import resolve_device
+
+    fields = {f.name for f in dataclasses.fields(SimCfg)}
+    for key, _ in args.sim_arg:
+        if key not in fields:
+            p.error(f"--sim-arg {key}: not a SimCfg field (fields: {', '.join(sorted(fields))})")
 
     args.device = resolve_device(args.device)
     cases = [(lambda n=n, t=t: run_case(args, n, t)) for t in args.terrain for n in args.envs]
