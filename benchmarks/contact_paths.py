@@ -7,6 +7,7 @@
    its trunk past the edge (snag), overflowing substeps.
 
     python benchmarks/contact_paths.py --device cpu --out contact_paths.json
+    python benchmarks/contact_paths.py --paths newton newton:4:0.02   # PATH[:COLLIDE_EVERY[:GAP_M]]
 """
 
 from __future__ import annotations
@@ -41,16 +42,18 @@ def _map(kind: str, cell_m: float):
                       difficulty=tm.difficulty)
 
 
-def run(path: str, kind: str, n: int, device: str, cell_m: float) -> dict:
+def run(variant: str, kind: str, n: int, device: str, cell_m: float) -> dict:
     from xp_engine.sim import SimCfg
     from xp_engine.sim.gaits import trot_targets
     from xp_engine.sim.physics import PhysicsCore
 
+    path, every, gap = _variant(variant)
     tm = _map(kind, cell_m)
     y = (np.arange(n) - (n - 1) / 2) * 0.6
     spawn = np.stack([np.zeros(n) if kind == "box" else np.full(n, -0.3), y, np.full(n, 0.5 if kind == "box" else 0.0)],
                      axis=1)
-    core = PhysicsCore(SimCfg(num_envs=n, device=device, contact_path=path), terrain=tm, spawn_xyz_m=spawn)
+    core = PhysicsCore(SimCfg(num_envs=n, device=device, contact_path=path, collide_every_substeps=every,
+                              contact_gap_m=gap), terrain=tm, spawn_xyz_m=spawn)
     default = core.reset_joint_pos.clone()
     steps = 75 if kind == "box" else 150
     if kind == "step":  # forward drag: world force on the trunk COM through the free joint's generalized force
@@ -73,7 +76,8 @@ def run(path: str, kind: str, n: int, device: str, cell_m: float) -> dict:
         ground = torch.as_tensor(ground, device=feet.device)
         min_toe = torch.minimum(min_toe, (feet[..., 2] - ground).min(dim=1).values)
     wall = time.perf_counter() - t0
-    rec = {"bench": "contact_paths", "contact_path": path, "case": kind, "cell_m": cell_m, "num_envs": n,
+    rec = {"bench": "contact_paths", "contact_path": path, "collide_every_substeps": every, "contact_gap_m": gap,
+           "case": kind, "cell_m": cell_m, "num_envs": n,
            "seconds_simulated": steps * core.cfg.policy_dt_s, "ms_per_policy_step": 1e3 * wall / steps,
            "min_toe_clearance_m": float(min_toe.min()), "overflow_substeps": int(core.overflow_count.sum())}
     if kind == "box":
@@ -84,6 +88,20 @@ def run(path: str, kind: str, n: int, device: str, cell_m: float) -> dict:
         rec["climbed_fraction"] = float(up.float().mean())
         rec["trunk_height_over_top_m"] = [round(float(z) - 0.2, 3) for z in core.root_pos_w[:, 2]]
     return rec
+
+
+def _variant(text: str) -> tuple[str, int, float]:
+    """``PATH[:COLLIDE_EVERY[:GAP_M]]``, e.g. ``newton:4:0.02``."""
+    from xp_engine.sim import SimCfg
+
+    parts = text.split(":")
+    base = SimCfg()
+    try:
+        every = int(parts[1]) if len(parts) > 1 else base.collide_every_substeps
+        gap = float(parts[2]) if len(parts) > 2 else base.contact_gap_m
+    except ValueError:
+        raise SystemExit(f"--paths {text!r}: expected PATH[:COLLIDE_EVERY[:GAP_M]], e.g. newton:4:0.02") from None
+    return parts[0], every, gap
 
 
 def main() -> None:

@@ -177,8 +177,10 @@ def test_foot_kernel_matches_reference(device):
     np.testing.assert_allclose(out.numpy(), ref, atol=1e-5)
 
 
-def test_stands_on_box_top_heightfield(device):
-    """An A1 on a 0.5 m box top (5 cm heightfield, MuJoCo contacts) neither sinks nor slides off."""
+@pytest.mark.parametrize("collide_every, gap_m", [(1, 0.005), (2, 0.01)])
+def test_stands_on_box_top_heightfield(device, collide_every, gap_m):
+    """An A1 on a 0.5 m box top (5 cm heightfield) neither sinks nor slides off, also when collision detection runs
+    every second substep (the solver's contact fast path in between, with a wider contact gap)."""
     tm = flat_map(size_m=6.0, cell_m=0.05)
     h = tm.heights_m.copy()
     i0 = int(round((-0.6 - tm.origin_xy_m[0]) / 0.05))
@@ -187,19 +189,26 @@ def test_stands_on_box_top_heightfield(device):
     box = TerrainMap(heights_m=h, cell_m=0.05, origin_xy_m=tm.origin_xy_m, border_m=0.0, sub_size_m=tm.sub_size_m,
                      spawn_xyz_m=tm.spawn_xyz_m, goals_xyz_m=tm.goals_xyz_m, type_ids=tm.type_ids,
                      difficulty=tm.difficulty)
-    core = PhysicsCore(SimCfg(num_envs=2, device=device), terrain=box,
+    core = PhysicsCore(SimCfg(num_envs=2, device=device, collide_every_substeps=collide_every, contact_gap_m=gap_m),
+                       terrain=box,
                        spawn_xyz_m=np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.5]]))
-    for _ in range(75):
+    lowest_toe_m = 1.0
+    for _ in range(75):  # the robots drop ~0.1 m onto the top, then stand
         core.step()
+        lowest_toe_m = min(lowest_toe_m, float(core.foot_pos_w[..., 2].min()) - 0.5)
     z = core.root_pos_w[:, 2] - 0.5
     assert torch.all((z > 0.25) & (z < 0.35)), z
-    assert torch.all(core.foot_pos_w[..., 2] > 0.5 + 0.02 - 0.01)  # toe spheres (r = 2 cm) rest on the top
+    assert lowest_toe_m > 0.02 - 0.01, lowest_toe_m  # toe spheres (r = 2 cm) never sink more than 1 cm, landing included
     assert int(core.overflow_count.sum()) == 0
 
 
 def test_bad_input_errors():
     with pytest.raises(ValueError, match="num_envs"):
         SimCfg(num_envs=0)
+    with pytest.raises(ValueError, match="collide_every_substeps"):
+        SimCfg(decimation=4, collide_every_substeps=3)
+    with pytest.raises(ValueError, match="contact_gap_m"):
+        SimCfg(contact_gap_m=-0.01)
     with pytest.raises(ValueError, match="unknown device"):
         resolve_device("tpu")
     if not wp.is_cuda_available():

@@ -51,6 +51,12 @@ class SimCfg:
     contact_gap_m: float = 0.005
     """Contact detection gap [m]: pairs closer than this become (inactive) MuJoCo contacts. Newton's default 0.1 m
     multiplies the contact count (a folded A1 leg has ~70 candidate contacts within 10 cm) and the solver cost."""
+    collide_every_substeps: int = 1
+    """Newton contact path: run collision detection every this many substeps (a divisor of ``decimation``; the first
+    substep of each policy step always collides). In between, SolverMuJoCo keeps the contact set and recomputes
+    each contact's distance and position from the bodies' poses (its contact fast path), so a contact that
+    appears mid-window is found at the next detection: pair it with a ``contact_gap_m`` that covers the distance a
+    foot travels meanwhile (about 1 m/s x the window)."""
     friction: float = 1.0
     njmax: int = 160
     nconmax: int = 48
@@ -73,6 +79,12 @@ class SimCfg:
             raise ValueError(f"SimCfg.dt_s must be > 0 [s], got {self.dt_s}")
         if not isinstance(self.decimation, int) or self.decimation < 1:
             raise ValueError(f"SimCfg.decimation must be an integer >= 1, got {self.decimation!r}")
+        if (not isinstance(self.collide_every_substeps, int) or self.collide_every_substeps < 1
+                or self.decimation % self.collide_every_substeps != 0):
+            raise ValueError(f"SimCfg.collide_every_substeps must be a positive divisor of decimation ({self.decimation}),"
+                             f" got {self.collide_every_substeps!r}")
+        if not (self.contact_gap_m >= 0):
+            raise ValueError(f"SimCfg.contact_gap_m must be >= 0 [m], got {self.contact_gap_m}")
         if self.pd_mode not in PD_MODES:
             raise ValueError(f"SimCfg.pd_mode must be one of {PD_MODES}, got {self.pd_mode!r}")
         if self.contact_path not in CONTACT_PATHS:

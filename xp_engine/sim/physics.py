@@ -332,7 +332,7 @@ class PhysicsCore:
                       outputs=[joint_f, self._torque])
             last = k == steps - 1
             obs = self.obs_last if last else self.obs_substep
-            if newton_contacts:
+            if newton_contacts and k % self.cfg.collide_every_substeps == 0:
                 self.pipeline.collide(s_in, self.contacts)
             self.solver.step(s_in, s_out, self.control, self.contacts if (newton_contacts or last) else None,
                              self.cfg.dt_s, observables=obs)
