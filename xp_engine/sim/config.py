@@ -51,6 +51,10 @@ class SimCfg:
     contact_gap_m: float = 0.005
     """Contact detection gap [m]: pairs closer than this become (inactive) MuJoCo contacts. Newton's default 0.1 m
     multiplies the contact count (a folded A1 leg has ~70 candidate contacts within 10 cm) and the solver cost."""
+    triangle_pairs_per_shape: int = 48
+    """Newton contact path on a heightfield: capacity of the narrow phase's triangle-pair buffer per colliding robot
+    shape (Newton's own estimate is 128, about 818 MiB at 4096 envs). A robot lying flat on 5 cm cells touches
+    about 360 triangles over its 21 shapes (17 per shape); a walking one about 90 (CPU count, 2026-12-15)."""
     collide_every_substeps: int = 1
     """Newton contact path: run collision detection every this many substeps (a divisor of ``decimation``; the first
     substep of each policy step always collides). In between, SolverMuJoCo keeps the contact set and recomputes
@@ -83,6 +87,8 @@ class SimCfg:
                 or self.decimation % self.collide_every_substeps != 0):
             raise ValueError(f"SimCfg.collide_every_substeps must be a positive divisor of decimation ({self.decimation}),"
                              f" got {self.collide_every_substeps!r}")
+        if not isinstance(self.triangle_pairs_per_shape, int) or self.triangle_pairs_per_shape < 1:
+            raise ValueError(f"SimCfg.triangle_pairs_per_shape must be an integer >= 1, got {self.triangle_pairs_per_shape!r}")
         if not (self.contact_gap_m >= 0):
             raise ValueError(f"SimCfg.contact_gap_m must be >= 0 [m], got {self.contact_gap_m}")
         if self.pd_mode not in PD_MODES:

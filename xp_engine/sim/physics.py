@@ -242,6 +242,9 @@ class PhysicsCore:
         self.control = self.model.control()
         rigid_max = self.solver.get_max_contact_count() if cfg.contact_path == "mujoco" else None
         pipe_args = dict(rigid_contact_max=rigid_max, soft_contact_max=0)
+        if isinstance(self.terrain, TerrainMap):
+            colliding = int(np.count_nonzero(self.model.shape_flags.numpy() & int(newton.ShapeFlags.COLLIDE_SHAPES)))
+            pipe_args["max_triangle_pairs"] = max(1_000_000, cfg.triangle_pairs_per_shape * colliding)
         pipe_args.update(cfg.collision_args)
         self.pipeline = newton.CollisionPipeline(self.model, **pipe_args)
         self.contacts = self.pipeline.contacts()
