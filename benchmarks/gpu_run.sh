@@ -26,7 +26,7 @@ for spec in "$@"; do
     parkour_knobs)  # one CollisionPipeline / SimCfg knob at a time, 4096 envs on the parkour map, fallen robots reset
       for v in "--collision-arg reduce_contacts=false" "--collision-arg max_triangle_pairs=1000000" \
                "--sim-arg cylinders_as_capsules=false" "--sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01" \
-               "--colliders feet_trunk" "--contact-path mujoco"; do
+               "--contact-path probes" "--colliders feet_trunk" "--contact-path mujoco"; do
         $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_parkour_knobs.jsonl" ;;
     cachepack)  # the Warp kernel cache this machine compiled, to carry to the next fresh machine
       $T tar -C "${WARP_CACHE_PATH:-$HOME/.cache/warp}" -cf - . | xz -T0 -3 > "$OUT/warp_cache_gpu.tar.xz"; ls -la "$OUT/warp_cache_gpu.tar.xz" ;;

@@ -117,7 +117,7 @@ def main() -> None:
     p.add_argument("--terrain", nargs="+", default=["flat", "parkour"], choices=["flat", "parkour"])
     p.add_argument("--actions", default="trot", choices=["trot", "random"])
     p.add_argument("--pd-mode", default="torque", choices=["torque", "drive"])
-    p.add_argument("--contact-path", default="newton", choices=["mujoco", "newton"])
+    p.add_argument("--contact-path", default="newton", choices=["mujoco", "newton", "probes"])
     p.add_argument("--colliders", default="all", choices=["all", "feet_trunk", "feet"])
     p.add_argument("--nconmax", type=int, default=48)
     p.add_argument("--njmax", type=int, default=160)

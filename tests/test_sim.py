@@ -177,8 +177,8 @@ def test_foot_kernel_matches_reference(device):
     np.testing.assert_allclose(out.numpy(), ref, atol=1e-5)
 
 
-@pytest.mark.parametrize("collide_every, gap_m", [(1, 0.005), (2, 0.01)])
-def test_stands_on_box_top_heightfield(device, collide_every, gap_m):
+@pytest.mark.parametrize("path, collide_every, gap_m", [("newton", 1, 0.005), ("newton", 2, 0.01), ("probes", 1, 0.005)])
+def test_stands_on_box_top_heightfield(device, path, collide_every, gap_m):
     """An A1 on a 0.5 m box top (5 cm heightfield) neither sinks nor slides off, also when collision detection runs
     every second substep (the solver's contact fast path in between, with a wider contact gap)."""
     tm = flat_map(size_m=6.0, cell_m=0.05)
@@ -189,7 +189,8 @@ def test_stands_on_box_top_heightfield(device, collide_every, gap_m):
     box = TerrainMap(heights_m=h, cell_m=0.05, origin_xy_m=tm.origin_xy_m, border_m=0.0, sub_size_m=tm.sub_size_m,
                      spawn_xyz_m=tm.spawn_xyz_m, goals_xyz_m=tm.goals_xyz_m, type_ids=tm.type_ids,
                      difficulty=tm.difficulty)
-    core = PhysicsCore(SimCfg(num_envs=2, device=device, collide_every_substeps=collide_every, contact_gap_m=gap_m),
+    core = PhysicsCore(SimCfg(num_envs=2, device=device, contact_path=path, collide_every_substeps=collide_every,
+                              contact_gap_m=gap_m),
                        terrain=box,
                        spawn_xyz_m=np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.5]]))
     lowest_toe_m = 1.0
@@ -199,6 +200,9 @@ def test_stands_on_box_top_heightfield(device, collide_every, gap_m):
     z = core.root_pos_w[:, 2] - 0.5
     assert torch.all((z > 0.25) & (z < 0.35)), z
     assert lowest_toe_m > 0.02 - 0.01, lowest_toe_m  # toe spheres (r = 2 cm) never sink more than 1 cm, landing included
+    weight_n = core.total_mass_kg * 9.81
+    foot_fz = core.foot_force_w[..., 2].abs().sum(dim=1)  # the contact sensor sees the feet carry the robot
+    assert torch.all((foot_fz > 0.7 * weight_n) & (foot_fz < 1.3 * weight_n)), (foot_fz, weight_n)
     assert int(core.overflow_count.sum()) == 0
 
 

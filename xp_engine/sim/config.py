@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from xp_engine.sim.robot import DEFAULT_JOINT_POS_RAD, FOOT_OFFSET_M
 
 PD_MODES = ("torque", "drive")
-CONTACT_PATHS = ("mujoco", "newton")
+CONTACT_PATHS = ("mujoco", "newton", "probes")
 TERRAIN_COLLIDERS = ("all", "feet_trunk", "feet")
 
 
@@ -20,7 +20,9 @@ class SimCfg:
     explicit PD); ``"drive"`` uses Newton joint-target drives (MuJoCo position actuators, damping implicit).
     ``contact_path``: ``"mujoco"`` = MuJoCo's own collision detection on the heightfield; ``"newton"`` = Newton's
     CollisionPipeline feeding contacts to MuJoCo (the default: no toe tunnelling at sharp steps, no capacity
-    overflow; docs/design.md). ``terrain_colliders``: which robot shapes collide at all
+    overflow; docs/design.md); ``"probes"`` = xp_engine's probe-sphere heightfield kernel
+    (``kernels/hfield_contacts.py``: spheres, capsule axes, box corners and edges against the triangulated grid) feeding
+    MuJoCo the same way (on a ground plane it falls back to the Newton pipeline). ``terrain_colliders``: which robot shapes collide at all
     (robots never collide with each other or themselves): ``"all"`` link shapes, ``"feet_trunk"``, ``"feet"``.
     """
 

@@ -240,6 +240,17 @@ class PhysicsCore:
             mjw_model.opt.warn_overflow = 0
         self.state_0, self.state_1 = self.model.state(), self.model.state()
         self.control = self.model.control()
+        self._probes = None
+        if cfg.contact_path == "probes" and isinstance(self.terrain, TerrainMap):
+            self._build_probe_contacts(newton)
+        else:
+            self._build_pipeline(newton)
+        kinds = self.solver.ObservableKind
+        self.obs_substep = self.solver.observables({kinds.OVERFLOW}, contacts=self.contacts)
+        self.obs_last = self.solver.observables({kinds.OVERFLOW, kinds.CONTACT_F}, contacts=self.contacts)
+
+    def _build_pipeline(self, newton) -> None:
+        cfg = self.cfg
         rigid_max = self.solver.get_max_contact_count() if cfg.contact_path == "mujoco" else None
         pipe_args = dict(rigid_contact_max=rigid_max, soft_contact_max=0)
         if isinstance(self.terrain, TerrainMap):
@@ -248,9 +259,50 @@ class PhysicsCore:
         pipe_args.update(cfg.collision_args)
         self.pipeline = newton.CollisionPipeline(self.model, **pipe_args)
         self.contacts = self.pipeline.contacts()
-        kinds = self.solver.ObservableKind
-        self.obs_substep = self.solver.observables({kinds.OVERFLOW}, contacts=self.contacts)
-        self.obs_last = self.solver.observables({kinds.OVERFLOW, kinds.CONTACT_F}, contacts=self.contacts)
+
+    def _build_probe_contacts(self, newton) -> None:
+        """Contacts from xp_engine's probe-sphere kernel (``contact_path="probes"``) instead of a CollisionPipeline."""
+        from xp_engine.kernels import hfield_contacts as HC
+        from xp_engine.kernels.common import upload_heights
+
+        assert (int(newton.GeoType.SPHERE), int(newton.GeoType.CAPSULE), int(newton.GeoType.BOX)) == (
+            HC.GEO_SPHERE, HC.GEO_CAPSULE, HC.GEO_BOX), "Newton's GeoType numbering changed"
+        m, tm = self.model, self.terrain
+        kinds, body = m.shape_type.numpy(), m.shape_body.numpy()
+        flags = m.shape_flags.numpy()
+        collide = (flags & int(newton.ShapeFlags.COLLIDE_SHAPES)) != 0
+        robot_shapes = np.flatnonzero(collide & (body >= 0))
+        unsupported = sorted({int(kinds[s]) for s in robot_shapes} - {HC.GEO_SPHERE, HC.GEO_CAPSULE, HC.GEO_BOX})
+        if unsupported:
+            raise ValueError(f"SimCfg.contact_path='probes' supports sphere, capsule and box robot shapes; this robot "
+                             f"has colliding shapes of newton.GeoType {unsupported} (use contact_path='newton')")
+        self._terrain_shape = int(np.flatnonzero(kinds == int(newton.GeoType.HFIELD))[0])
+        table = HC.build_probes(robot_shapes, kinds, m.shape_scale.numpy(), m.shape_transform.numpy(), body, tm.cell_m)
+        dev = self.device
+        self._probes = {"shape": wp.array(table["shape"], dtype=wp.int32, device=dev),
+                        "body": wp.array(table["body"], dtype=wp.int32, device=dev),
+                        "local": wp.array(table["local"], dtype=wp.vec3, device=dev),
+                        "radius": wp.array(table["radius"], dtype=wp.float32, device=dev)}
+        self.probes_per_env = len(table["shape"]) // self.num_envs
+        self._probe_heights = upload_heights(tm.heights_m, device=dev)
+        self.pipeline = None
+        self.contacts = newton.Contacts(self.solver.get_max_contact_count(), 0, device=dev)
+        self._probe_of_contact = wp.full(self.contacts.rigid_contact_max, -1, dtype=wp.int32, device=dev)
+        self._probe_overflow = wp.zeros(1, dtype=wp.int32, device=dev)
+        self._terrain_margin = float(m.shape_margin.numpy()[self._terrain_shape])
+
+    def _collide(self, state) -> None:
+        """Terrain contacts for ``state`` into ``self.contacts`` (Newton pipeline or the probe kernel)."""
+        if self._probes is None:
+            self.pipeline.collide(state, self.contacts)
+            return
+        from xp_engine.kernels.hfield_contacts import hfield_probe_contacts
+
+        tm = self.terrain
+        hfield_probe_contacts(state.body_q, self._probes, self._probe_heights, tm.origin_xy_m, tm.cell_m,
+                              self.cfg.contact_gap_m, self._terrain_shape, self._terrain_margin,
+                              self.model.shape_margin, self.contacts, self._probe_of_contact, self._probe_overflow,
+                              self.device)
 
     def _build_buffers(self, spawn_xyz_m) -> None:
         n, j, dev = self.num_envs, self.num_joints, self.device
@@ -321,7 +373,7 @@ class PhysicsCore:
 
     # ------------------------------------------------------------------------------------------------ step
     def _simulate(self) -> None:
-        newton_contacts = self.cfg.contact_path == "newton"
+        newton_contacts = self.cfg.contact_path != "mujoco"
         steps = self.cfg.decimation
         n, j = self.num_envs, self.num_joints
         if self.cfg.pd_mode == "drive":
@@ -336,7 +388,7 @@ class PhysicsCore:
             last = k == steps - 1
             obs = self.obs_last if last else self.obs_substep
             if newton_contacts and k % self.cfg.collide_every_substeps == 0:
-                self.pipeline.collide(s_in, self.contacts)
+                self._collide(s_in)
             self.solver.step(s_in, s_out, self.control, self.contacts if (newton_contacts or last) else None,
                              self.cfg.dt_s, observables=obs)
             wp.launch(K.count_overflow_kernel, dim=n, inputs=[obs.overflow, self._overflow_count], device=self.device)

@@ -1,0 +1,357 @@
+"""Robot-vs-heightfield contacts from probe spheres (Warp kernel + numpy reference).
+
+Each colliding robot shape is represented by probe spheres fixed in its body: a sphere by itself, a capsule by
+three spheres on its axis (the ends and the middle), a box by its 8 corners and points along its edges (radius 0,
+spaced at most one terrain cell apart along the edges parallel to the box's long axis). A probe of centre ``p``
+(world) and radius ``r`` is tested against the triangulated height grid (cell (i, j) split along its (i, j) -
+(i+1, j+1) diagonal) in a block of cells around it: ``c`` = the closest surface point, ``d = |p - c|``.
+
+- ``p`` above the surface at its xy: normal ``n = (p - c) / d``, separation ``d - r``;
+- ``p`` below it: ``n = (c - p) / d`` (the shortest way out), separation ``-d - r``;
+- ``d`` ~ 0: ``n`` = the face normal of the triangle under ``p``.
+
+A probe with separation below ``gap_m`` writes one contact in Newton's layout (shape0 = the terrain, world frame;
+shape1 = the robot shape: body-frame probe centre, margin = radius, offset = -r n in the body frame), compacted by
+one atomic counter. ``probe_of_contact`` records which probe wrote each contact.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+GEO_SPHERE, GEO_CAPSULE, GEO_BOX = 3, 4, 7  # newton.GeoType values (Newton 1.8)
+
+
+# ------------------------------------------------------------------------------------------------ probes (host)
+def shape_probes(kind: int, scale, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Probe centres [k, 3] (shape frame) and radii [k] for one shape: newton GeoType ``kind``, ``scale`` as Newton
+    stores it (sphere: (r,), capsule: (r, half height along z), box: half extents)."""
+    if kind == GEO_SPHERE:
+        return np.zeros((1, 3), np.float32), np.array([scale[0]], np.float32)
+    if kind == GEO_CAPSULE:
+        r, hh = float(scale[0]), float(scale[1])
+        pts = np.array([[0.0, 0.0, -hh], [0.0, 0.0, 0.0], [0.0, 0.0, hh]], np.float32)
+        return pts, np.full(3, r, np.float32)
+    if kind == GEO_BOX:
+        half = np.asarray(scale[:3], np.float64)
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float64) * half
+        pts = [corners]
+        long_axis = int(np.argmax(half))
+        inner = max(0, int(math.ceil(2.0 * half[long_axis] / cell_m)) - 1)
+        if inner:
+            t = np.linspace(-1.0, 1.0, inner + 2)[1:-1] * half[long_axis]
+            o1, o2 = [a for a in range(3) if a != long_axis]
+            for s1 in (-1, 1):
+                for s2 in (-1, 1):
+                    edge = np.zeros((inner, 3))
+                    edge[:, long_axis] = t
+                    edge[:, o1] = s1 * half[o1]
+                    edge[:, o2] = s2 * half[o2]
+                    pts.append(edge)
+        pts = np.concatenate(pts).astype(np.float32)
+        return pts, np.zeros(len(pts), np.float32)
+    raise ValueError(f"hfield contacts: shape type {kind} is not supported (sphere {GEO_SPHERE}, capsule "
+                     f"{GEO_CAPSULE}, box {GEO_BOX})")
+
+
+def _quat_rotate_np(q_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
+    q = np.asarray(q_xyzw, np.float64)
+    u, w = q[..., :3], q[..., 3:4]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def build_probes(shape_ids, shape_type, shape_scale, shape_xform, shape_body, cell_m: float) -> dict:
+    """Probe table for the given global shape ids: ``shape`` [P] int32, ``body`` [P] int32, ``local`` [P, 3]
+    (body frame) and ``radius`` [P] float32. ``shape_xform`` [S, 7] is each shape's pose in its body (p, q xyzw)."""
+    shape, body, local, radius = [], [], [], []
+    for s in shape_ids:
+        pts, rad = shape_probes(int(shape_type[s]), shape_scale[s], cell_m)
+        x = np.asarray(shape_xform[s], np.float64)
+        shape += [s] * len(pts)
+        body += [int(shape_body[s])] * len(pts)
+        local.append(x[:3] + _quat_rotate_np(x[3:], pts.astype(np.float64)))
+        radius.append(rad)
+    return {"shape": np.asarray(shape, np.int32), "body": np.asarray(body, np.int32),
+            "local": np.concatenate(local).astype(np.float32), "radius": np.concatenate(radius).astype(np.float32)}
+
+
+# ------------------------------------------------------------------------------------------------- Warp kernel
+@wp.func
+def _closest_on_triangle(p: wp.vec3, a: wp.vec3, b: wp.vec3, c: wp.vec3) -> wp.vec3:
+    """Closest point to p on triangle abc (Voronoi regions)."""
+    ab = b - a
+    ac = c - a
+    ap = p - a
+    d1 = wp.dot(ab, ap)
+    d2 = wp.dot(ac, ap)
+    if d1 <= 0.0 and d2 <= 0.0:
+        return a
+    bp = p - b
+    d3 = wp.dot(ab, bp)
+    d4 = wp.dot(ac, bp)
+    if d3 >= 0.0 and d4 <= d3:
+        return b
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        return a + ab * (d1 / (d1 - d3))
+    cp = p - c
+    d5 = wp.dot(ab, cp)
+    d6 = wp.dot(ac, cp)
+    if d6 >= 0.0 and d5 <= d6:
+        return c
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        return a + ac * (d2 / (d2 - d6))
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))
+    denom = 1.0 / (va + vb + vc)
+    return a + ab * (vb * denom) + ac * (vc * denom)
+
+
+@wp.func
+def _vertex(heights: wp.array2d[wp.float32], i: int, j: int, x0: float, y0: float, cell: float) -> wp.vec3:
+    return wp.vec3(x0 + float(i) * cell, y0 + float(j) * cell, heights[i, j])
+
+
+@wp.func
+def _surface_under(heights: wp.array2d[wp.float32], p: wp.vec3, x0: float, y0: float, cell: float):
+    """Surface height and the face normal of the triangle under p's xy (clamped to the grid)."""
+    nx = heights.shape[0]
+    ny = heights.shape[1]
+    u = (p[0] - x0) / cell
+    v = (p[1] - y0) / cell
+    i = wp.clamp(int(wp.floor(u)), 0, nx - 2)
+    j = wp.clamp(int(wp.floor(v)), 0, ny - 2)
+    fu = wp.clamp(u - float(i), 0.0, 1.0)
+    fv = wp.clamp(v - float(j), 0.0, 1.0)
+    v00 = _vertex(heights, i, j, x0, y0, cell)
+    v10 = _vertex(heights, i + 1, j, x0, y0, cell)
+    v01 = _vertex(heights, i, j + 1, x0, y0, cell)
+    v11 = _vertex(heights, i + 1, j + 1, x0, y0, cell)
+    h = float(0.0)
+    n = wp.vec3(0.0, 0.0, 1.0)
+    if fu >= fv:  # triangle (v00, v10, v11)
+        h = v00[2] + fu * (v10[2] - v00[2]) + fv * (v11[2] - v10[2])
+        n = wp.normalize(wp.cross(v10 - v00, v11 - v00))
+    else:  # triangle (v00, v11, v01)
+        h = v00[2] + fv * (v01[2] - v00[2]) + fu * (v11[2] - v01[2])
+        n = wp.normalize(wp.cross(v11 - v00, v01 - v00))
+    return h, n
+
+
+@wp.kernel(enable_backward=False)
+def hfield_probe_contacts_kernel(
+    body_q: wp.array[wp.transform],
+    probe_body: wp.array[wp.int32],
+    probe_shape: wp.array[wp.int32],
+    probe_local: wp.array[wp.vec3],
+    probe_radius: wp.array[wp.float32],
+    heights: wp.array2d[wp.float32],
+    x0: float,
+    y0: float,
+    cell: float,
+    gap: float,
+    terrain_shape: int,
+    terrain_margin: float,
+    shape_margin: wp.array[wp.float32],
+    max_contacts: int,
+    # outputs (Newton Contacts layout)
+    count: wp.array[wp.int32],
+    shape0: wp.array[wp.int32],
+    shape1: wp.array[wp.int32],
+    point0: wp.array[wp.vec3],
+    point1: wp.array[wp.vec3],
+    offset0: wp.array[wp.vec3],
+    offset1: wp.array[wp.vec3],
+    margin0: wp.array[wp.float32],
+    margin1: wp.array[wp.float32],
+    normal: wp.array[wp.vec3],
+    probe_of_contact: wp.array[wp.int32],
+):
+    k = wp.tid()
+    X = body_q[probe_body[k]]
+    p = wp.transform_point(X, probe_local[k])
+    r = probe_radius[k]
+    if not (wp.isfinite(p[0]) and wp.isfinite(p[1]) and wp.isfinite(p[2])):
+        return  # a diverged env gets no terrain contacts (the env resets it)
+    nx = heights.shape[0]
+    ny = heights.shape[1]
+    reach = r + gap
+    m = 1 + int(reach / cell)
+    ci = int(wp.floor((p[0] - x0) / cell))
+    cj = int(wp.floor((p[1] - y0) / cell))
+    i_lo = wp.clamp(ci - m + 1, 0, nx - 2)
+    i_hi = wp.clamp(ci + m - 1, 0, nx - 2)
+    j_lo = wp.clamp(cj - m + 1, 0, ny - 2)
+    j_hi = wp.clamp(cj + m - 1, 0, ny - 2)
+    # early out: the probe is above every vertex of its block by more than its reach
+    top = float(-1.0e30)
+    for i in range(i_lo, i_hi + 2):
+        for j in range(j_lo, j_hi + 2):
+            top = wp.max(top, heights[i, j])
+    if p[2] - reach > top:
+        return
+    best = float(1.0e30)
+    c_best = p
+    for i in range(i_lo, i_hi + 1):
+        for j in range(j_lo, j_hi + 1):
+            v00 = _vertex(heights, i, j, x0, y0, cell)
+            v10 = _vertex(heights, i + 1, j, x0, y0, cell)
+            v01 = _vertex(heights, i, j + 1, x0, y0, cell)
+            v11 = _vertex(heights, i + 1, j + 1, x0, y0, cell)
+            ca = _closest_on_triangle(p, v00, v10, v11)
+            da = wp.length_sq(p - ca)
+            if da < best:
+                best = da
+                c_best = ca
+            cb = _closest_on_triangle(p, v00, v11, v01)
+            db = wp.length_sq(p - cb)
+            if db < best:
+                best = db
+                c_best = cb
+    h, n_face = _surface_under(heights, p, x0, y0, cell)
+    below = p[2] < h
+    d = wp.sqrt(best)
+    n = n_face
+    sep = float(0.0)
+    if below:
+        if d > 1.0e-6:
+            n = (c_best - p) / d
+        sep = -d - r
+    else:
+        if d > 1.0e-6:
+            n = (p - c_best) / d
+        sep = d - r
+    if sep >= gap:
+        return
+    slot = wp.atomic_add(count, 0, 1)
+    if slot >= max_contacts:
+        return
+    s = probe_shape[k]
+    shape0[slot] = terrain_shape
+    shape1[slot] = s
+    point0[slot] = c_best
+    point1[slot] = probe_local[k]
+    offset0[slot] = wp.vec3(0.0, 0.0, 0.0)
+    offset1[slot] = wp.quat_rotate_inv(wp.transform_get_rotation(X), -r * n)
+    margin0[slot] = terrain_margin
+    margin1[slot] = r + shape_margin[s]
+    normal[slot] = n
+    probe_of_contact[slot] = k
+
+
+@wp.kernel(enable_backward=False)
+def _begin_detection_kernel(count: wp.array[wp.int32], generation: wp.array[wp.int32]):
+    count[0] = 0
+    generation[0] = generation[0] + 1  # tells SolverMuJoCo the contact set changed (no fast path this substep)
+
+
+@wp.kernel(enable_backward=False)
+def _clamp_count_kernel(count: wp.array[wp.int32], max_contacts: int, overflow: wp.array[wp.int32]):
+    if count[0] > max_contacts:
+        overflow[0] = overflow[0] + 1
+        count[0] = max_contacts
+
+
+def hfield_probe_contacts(body_q, probes: dict, heights, origin_xy_m, cell_m: float, gap_m: float, terrain_shape: int,
+                          terrain_margin: float, shape_margin, contacts, probe_of_contact, overflow, device) -> None:
+    """Rewrite ``contacts`` (a newton.Contacts) with the probe contacts; graph-capturable (no host reads).
+    ``probes``: device arrays from ``build_probes``; ``overflow`` [1] int32 counts detections that ran out of slots."""
+    cap = contacts.rigid_contact_max
+    wp.launch(_begin_detection_kernel, dim=1, inputs=[contacts.rigid_contact_count, contacts.contact_generation],
+              device=device)
+    wp.launch(hfield_probe_contacts_kernel, dim=probes["shape"].shape[0], device=device,
+              inputs=[body_q, probes["body"], probes["shape"], probes["local"], probes["radius"], heights,
+                      float(origin_xy_m[0]), float(origin_xy_m[1]), float(cell_m), float(gap_m), int(terrain_shape),
+                      float(terrain_margin), shape_margin, cap],
+              outputs=[contacts.rigid_contact_count, contacts.rigid_contact_shape0, contacts.rigid_contact_shape1,
+                       contacts.rigid_contact_point0, contacts.rigid_contact_point1, contacts.rigid_contact_offset0,
+                       contacts.rigid_contact_offset1, contacts.rigid_contact_margin0, contacts.rigid_contact_margin1,
+                       contacts.rigid_contact_normal, probe_of_contact])
+    wp.launch(_clamp_count_kernel, dim=1, inputs=[contacts.rigid_contact_count, cap, overflow], device=device)
+
+
+# ---------------------------------------------------------------------------------------------- numpy reference
+def _closest_on_triangle_np(p, a, b, c):
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = ab @ ap, ac @ ap
+    if d1 <= 0 and d2 <= 0:
+        return a
+    bp = p - b
+    d3, d4 = ab @ bp, ac @ bp
+    if d3 >= 0 and d4 <= d3:
+        return b
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0 and d1 >= 0 and d3 <= 0:
+        return a + ab * (d1 / (d1 - d3))
+    cp = p - c
+    d5, d6 = ab @ cp, ac @ cp
+    if d6 >= 0 and d5 <= d6:
+        return c
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0 and d2 >= 0 and d6 <= 0:
+        return a + ac * (d2 / (d2 - d6))
+    va = d3 * d6 - d5 * d4
+    if va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))
+    denom = 1.0 / (va + vb + vc)
+    return a + ab * (vb * denom) + ac * (vc * denom)
+
+
+def hfield_probe_contacts_numpy(probe_world: np.ndarray, radius: np.ndarray, heights: np.ndarray, origin_xy_m,
+                                cell_m: float, gap_m: float) -> list[dict | None]:
+    """Per probe (world centres [P, 3], radii [P]): None, or {separation, normal, point0} as in the kernel."""
+    h = np.asarray(heights, np.float64)
+    nx, ny = h.shape
+    x0, y0 = float(origin_xy_m[0]), float(origin_xy_m[1])
+
+    def vert(i, j):
+        return np.array([x0 + i * cell_m, y0 + j * cell_m, h[i, j]])
+
+    out = []
+    for p, r in zip(np.asarray(probe_world, np.float64), np.asarray(radius, np.float64)):
+        if not np.all(np.isfinite(p)):
+            out.append(None)
+            continue
+        reach = r + gap_m
+        m = 1 + int(reach / cell_m)
+        ci, cj = int(np.floor((p[0] - x0) / cell_m)), int(np.floor((p[1] - y0) / cell_m))
+        i_lo, i_hi = np.clip([ci - m + 1, ci + m - 1], 0, nx - 2)
+        j_lo, j_hi = np.clip([cj - m + 1, cj + m - 1], 0, ny - 2)
+        if p[2] - reach > h[i_lo:i_hi + 2, j_lo:j_hi + 2].max():
+            out.append(None)
+            continue
+        best, c_best = np.inf, p
+        for i in range(i_lo, i_hi + 1):
+            for j in range(j_lo, j_hi + 1):
+                v00, v10, v01, v11 = vert(i, j), vert(i + 1, j), vert(i, j + 1), vert(i + 1, j + 1)
+                for tri in ((v00, v10, v11), (v00, v11, v01)):
+                    c = _closest_on_triangle_np(p, *tri)
+                    dd = float(np.sum((p - c) ** 2))
+                    if dd < best:
+                        best, c_best = dd, c
+        u, v = (p[0] - x0) / cell_m, (p[1] - y0) / cell_m
+        i, j = int(np.clip(np.floor(u), 0, nx - 2)), int(np.clip(np.floor(v), 0, ny - 2))
+        fu, fv = np.clip(u - i, 0, 1), np.clip(v - j, 0, 1)
+        v00, v10, v01, v11 = vert(i, j), vert(i + 1, j), vert(i, j + 1), vert(i + 1, j + 1)
+        if fu >= fv:
+            hs = v00[2] + fu * (v10[2] - v00[2]) + fv * (v11[2] - v10[2])
+            n = np.cross(v10 - v00, v11 - v00)
+        else:
+            hs = v00[2] + fv * (v01[2] - v00[2]) + fu * (v11[2] - v01[2])
+            n = np.cross(v11 - v00, v01 - v00)
+        n = n / np.linalg.norm(n)
+        d = np.sqrt(best)
+        if p[2] < hs:
+            n = (c_best - p) / d if d > 1e-6 else n
+            sep = -d - r
+        else:
+            n = (p - c_best) / d if d > 1e-6 else n
+            sep = d - r
+        out.append(None if sep >= gap_m else {"separation": sep, "normal": n, "point0": c_best})
+    return out
