@@ -53,9 +53,11 @@ def test_exported_policy_matches_the_checkpoint(run_dir):
 
 
 def test_resume_continues_the_iteration_count(run_dir, tmp_path):
+    """Resume continues after the checkpoint's iteration; the physics can change under it (--contact-path)."""
     rc = train_cli.main([*ARGS, "--max-iterations", "1", "--log-dir", str(tmp_path), "--run-name", "again",
-                         "--resume", str(run_dir / "model_0.pt"), "--no-export"])
+                         "--resume", str(run_dir / "model_0.pt"), "--no-export", "--contact-path", "probes"])
     assert rc == 0
+    assert read_run_config(tmp_path / "again" / "model_1.pt")["env"]["sim"]["contact_path"] == "probes"
     assert (tmp_path / "again" / "model_1.pt").is_file()
     assert torch.load(tmp_path / "again" / "model_1.pt", weights_only=False)["iter"] == 1
 

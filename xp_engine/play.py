@@ -88,6 +88,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", required=True, help="model_<it>.pt of a run, or its exported/policy.pt")
     p.add_argument("--task", choices=sorted(ENV_PRESETS), default=None, help="env preset (default: the run's)")
+    p.add_argument("--contact-path", choices=("newton", "probes", "mujoco"), default=None,
+                   help="terrain contacts (default: the run's)")
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--seconds", type=float, default=20.0, help="simulated time [s]")
     p.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: CUDA when available)")
@@ -127,6 +129,9 @@ def main(argv=None) -> int:
     from xp_engine.task.env_cfg import ENV_PRESETS
 
     env_cfg = dataclasses.replace(ENV_PRESETS[task](num_envs=args.num_envs, device=device), seed=args.seed)
+    contact_path = args.contact_path or run.get("env", {}).get("sim", {}).get("contact_path")
+    if contact_path:
+        env_cfg = dataclasses.replace(env_cfg, sim=dataclasses.replace(env_cfg.sim, contact_path=contact_path))
     t0 = time.perf_counter()
     env = ParkourEnv(env_cfg)
     tiles = list(zip(env.terrain_levels.tolist(), env.terrain_cols.tolist()))

@@ -41,6 +41,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--num-envs", type=int, default=None)
     p.add_argument("--max-iterations", type=int, default=None)
     p.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: CUDA when available)")
+    p.add_argument("--contact-path", choices=("newton", "probes", "mujoco"), default=None,
+                   help="terrain contacts (SimCfg.contact_path; default: the preset's, newton)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--log-dir", default="logs/xp_engine")
     p.add_argument("--run-name", default=None)
@@ -81,6 +83,8 @@ def main(argv=None) -> int:
 
     torch.manual_seed(args.seed)
     env_cfg = dataclasses.replace(ENV_PRESETS[task](num_envs=num_envs, device=device), seed=args.seed)
+    if args.contact_path:
+        env_cfg = dataclasses.replace(env_cfg, sim=dataclasses.replace(env_cfg.sim, contact_path=args.contact_path))
     ppo_cfg = PPOCfg()
     if env_cfg.task.blind:
         ppo_cfg = ppo_cfg.replace(actor_obs_groups=("policy", "privileged"))
