@@ -100,6 +100,9 @@ def main(argv=None) -> int:
 
     print(f"[xp_engine.train] task={task} num_envs={num_envs} iterations={iters} device={device} log_dir={log_dir}")
     t0 = time.perf_counter()
+    if device.startswith("cuda"):
+        print("[xp_engine.train] building the env; the first run on a machine compiles its CUDA kernels "
+              "(about 2-3 min on an H100, cached afterwards)", flush=True)
     env = ParkourEnv(env_cfg)
     print(f"[xp_engine.train] env built in {time.perf_counter() - t0:.1f} s (map {env.terrain.heights_m.shape}, "
           f"{env.terrain.num_rows}x{env.terrain.num_cols} sub-terrains)")
