@@ -129,6 +129,16 @@ def test_shape_probes():
     assert np.all(np.abs(pts) <= np.array([0.1, 0.008, 0.008]) + 1e-7)
     gaps = np.diff(np.unique(np.round(pts[:, 0], 6)))
     assert gaps.max() <= CELL + 1e-6  # no terrain cell fits between two probes along the long edges
+    half = np.array([0.1335, 0.097, 0.057])  # the A1 trunk: 7 x 5 x 4 lattice, its 5 x 3 x 2 interior left out
+    pts, r = shape_probes(GEO_BOX, half, CELL)
+    assert len(pts) == 7 * 5 * 4 - 5 * 3 * 2
+    on_face = np.isclose(np.abs(pts), half, atol=1e-6)
+    assert np.all(on_face.any(axis=1))  # every probe lies on the surface
+    front = pts[np.isclose(pts[:, 0], half[0], atol=1e-6)]
+    assert len(front) == 5 * 4  # the front face is covered, not only its rim: a step edge cannot hit it unseen
+    assert np.min(np.linalg.norm(front[:, 1:], axis=1)) < CELL / 2
+    for axis in range(3):  # neighbours along each axis of a face are at most one cell apart
+        assert np.diff(np.unique(np.round(pts[:, axis], 6))).max() <= CELL + 1e-6
     with pytest.raises(ValueError, match="not supported"):
         shape_probes(6, (0.1, 0.1, 0.0), CELL)
 

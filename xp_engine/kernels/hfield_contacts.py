@@ -1,8 +1,8 @@
 """Robot-vs-heightfield contacts from probe spheres (Warp kernel + numpy reference).
 
 Each colliding robot shape is represented by probe spheres fixed in its body: a sphere by itself, a capsule by
-three spheres on its axis (the ends and the middle), a box by its 8 corners and points along its edges (radius 0,
-spaced at most one terrain cell apart along the edges parallel to the box's long axis). A probe of centre ``p``
+three spheres on its axis (the ends and the middle), a box by points of radius 0 on its surface, on a lattice at
+most one terrain cell apart along every axis (corners, edges and faces). A probe of centre ``p``
 (world) and radius ``r`` is tested against the triangulated height grid (cell (i, j) split along its (i, j) -
 (i+1, j+1) diagonal) in a block of cells around it: ``c`` = the closest surface point, ``d = |p - c|``.
 
@@ -36,22 +36,13 @@ def shape_probes(kind: int, scale, cell_m: float) -> tuple[np.ndarray, np.ndarra
         pts = np.array([[0.0, 0.0, -hh], [0.0, 0.0, 0.0], [0.0, 0.0, hh]], np.float32)
         return pts, np.full(3, r, np.float32)
     if kind == GEO_BOX:
+        # the box surface sampled on a lattice with at most one terrain cell between neighbours along every axis,
+        # so that no terrain edge or corner fits between two probes on any face
         half = np.asarray(scale[:3], np.float64)
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float64) * half
-        pts = [corners]
-        long_axis = int(np.argmax(half))
-        inner = max(0, int(math.ceil(2.0 * half[long_axis] / cell_m)) - 1)
-        if inner:
-            t = np.linspace(-1.0, 1.0, inner + 2)[1:-1] * half[long_axis]
-            o1, o2 = [a for a in range(3) if a != long_axis]
-            for s1 in (-1, 1):
-                for s2 in (-1, 1):
-                    edge = np.zeros((inner, 3))
-                    edge[:, long_axis] = t
-                    edge[:, o1] = s1 * half[o1]
-                    edge[:, o2] = s2 * half[o2]
-                    pts.append(edge)
-        pts = np.concatenate(pts).astype(np.float32)
+        axes = [np.linspace(-h, h, max(1, int(math.ceil(2.0 * h / cell_m))) + 1) for h in half]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        on_surface = np.any(np.isclose(np.abs(grid), half, rtol=0.0, atol=1e-9), axis=1)
+        pts = grid[on_surface].astype(np.float32)
         return pts, np.zeros(len(pts), np.float32)
     raise ValueError(f"hfield contacts: shape type {kind} is not supported (sphere {GEO_SPHERE}, capsule "
                      f"{GEO_CAPSULE}, box {GEO_BOX})")
