@@ -23,11 +23,12 @@ for spec in "$@"; do
     physics) $T $PY benchmarks/physics.py --envs 1024 4096 8192 --terrain flat parkour --out "$OUT/physics.json" 2>&1 | grep -v "^Module" | tail -12 ;;
     physics4k) $T $PY benchmarks/physics.py --envs 4096 --terrain flat parkour --out "$OUT/physics_4096.json" 2>&1 | grep '^{\|^\[' ;;
     parkour4k) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --out "$OUT/physics_parkour_4096.json" 2>&1 | grep '^{\|^\[' ;;
-    parkour_knobs)  # one CollisionPipeline / SimCfg knob at a time, 4096 envs on the parkour map, fallen robots reset
-      for v in "--collision-arg reduce_contacts=false" "--collision-arg max_triangle_pairs=1000000" \
-               "--sim-arg cylinders_as_capsules=false" "--sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01" \
-               "--contact-path probes" "--colliders feet_trunk" "--contact-path mujoco"; do
+    parkour_knobs)  # one contact knob at a time, 4096 envs on the parkour map, fallen robots reset (limit per variant)
+      for v in "--contact-path probes" "--sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01" \
+               "--collision-arg reduce_contacts=false" "--collision-arg max_triangle_pairs=1000000" \
+               "--sim-arg cylinders_as_capsules=false" "--colliders feet_trunk" "--contact-path mujoco"; do
         $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_parkour_knobs.jsonl" ;;
+    falls) $T $PY benchmarks/falls_by_terrain.py --envs 4096 --paths newton probes --out "$OUT/falls_by_terrain.json" 2>&1 | grep '^{' ;;
     cachepack)  # the Warp kernel cache this machine compiled, to carry to the next fresh machine
       $T tar -C "${WARP_CACHE_PATH:-$HOME/.cache/warp}" -cf - . | xz -T0 -3 > "$OUT/warp_cache_gpu.tar.xz"; ls -la "$OUT/warp_cache_gpu.tar.xz" ;;
     physics_more) $T $PY benchmarks/physics.py --envs 1024 8192 --terrain flat parkour --out "$OUT/physics_1024_8192.json" 2>&1 | grep '^{' ;;
