@@ -265,8 +265,9 @@ class PhysicsCore:
         from xp_engine.kernels import hfield_contacts as HC
         from xp_engine.kernels.common import upload_heights
 
-        assert (int(newton.GeoType.SPHERE), int(newton.GeoType.CAPSULE), int(newton.GeoType.BOX)) == (
-            HC.GEO_SPHERE, HC.GEO_CAPSULE, HC.GEO_BOX), "Newton's GeoType numbering changed"
+        if (int(newton.GeoType.SPHERE), int(newton.GeoType.CAPSULE), int(newton.GeoType.BOX)) != (
+                HC.GEO_SPHERE, HC.GEO_CAPSULE, HC.GEO_BOX):
+            raise RuntimeError("newton.GeoType numbering differs from kernels/hfield_contacts.py's (Newton upgrade?)")
         m, tm = self.model, self.terrain
         kinds, body = m.shape_type.numpy(), m.shape_body.numpy()
         flags = m.shape_flags.numpy()
@@ -289,17 +290,18 @@ class PhysicsCore:
         self.contacts = newton.Contacts(self.solver.get_max_contact_count(), 0, device=dev)
         self._probe_of_contact = wp.full(self.contacts.rigid_contact_max, -1, dtype=wp.int32, device=dev)
         self._probe_overflow = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.probe_overflow_count = wp.to_torch(self._probe_overflow)
+        """[1] int32: detections whose probe contacts did not all fit the contact buffer (cumulative)."""
         self._terrain_margin = float(m.shape_margin.numpy()[self._terrain_shape])
+        self._probe_contacts_fn = HC.hfield_probe_contacts
 
     def _collide(self, state) -> None:
         """Terrain contacts for ``state`` into ``self.contacts`` (Newton pipeline or the probe kernel)."""
         if self._probes is None:
             self.pipeline.collide(state, self.contacts)
             return
-        from xp_engine.kernels.hfield_contacts import hfield_probe_contacts
-
         tm = self.terrain
-        hfield_probe_contacts(state.body_q, self._probes, self._probe_heights, tm.origin_xy_m, tm.cell_m,
+        self._probe_contacts_fn(state.body_q, self._probes, self._probe_heights, tm.origin_xy_m, tm.cell_m,
                               self.cfg.contact_gap_m, self._terrain_shape, self._terrain_margin,
                               self.model.shape_margin, self.contacts, self._probe_of_contact, self._probe_overflow,
                               self.device)
