@@ -240,9 +240,13 @@ class PhysicsCore:
             mjw_model.opt.warn_overflow = 0
         self.state_0, self.state_1 = self.model.state(), self.model.state()
         self.control = self.model.control()
-        self._probes = None
+        self.probe_contacts = None
         if cfg.contact_path == "probes" and isinstance(self.terrain, TerrainMap):
-            self._build_probe_contacts(newton)
+            from xp_engine.sim.probe_contacts import ProbeContacts
+
+            self.probe_contacts = ProbeContacts(self.model, self.terrain, self.solver.get_max_contact_count(),
+                                                cfg.contact_gap_m, self.num_envs, self.device)
+            self.pipeline, self.contacts = None, self.probe_contacts.contacts
         else:
             self._build_pipeline(newton)
         kinds = self.solver.ObservableKind
@@ -260,51 +264,12 @@ class PhysicsCore:
         self.pipeline = newton.CollisionPipeline(self.model, **pipe_args)
         self.contacts = self.pipeline.contacts()
 
-    def _build_probe_contacts(self, newton) -> None:
-        """Contacts from xp_engine's probe-sphere kernel (``contact_path="probes"``) instead of a CollisionPipeline."""
-        from xp_engine.kernels import hfield_contacts as HC
-        from xp_engine.kernels.common import upload_heights
-
-        if (int(newton.GeoType.SPHERE), int(newton.GeoType.CAPSULE), int(newton.GeoType.BOX)) != (
-                HC.GEO_SPHERE, HC.GEO_CAPSULE, HC.GEO_BOX):
-            raise RuntimeError("newton.GeoType numbering differs from kernels/hfield_contacts.py's (Newton upgrade?)")
-        m, tm = self.model, self.terrain
-        kinds, body = m.shape_type.numpy(), m.shape_body.numpy()
-        flags = m.shape_flags.numpy()
-        collide = (flags & int(newton.ShapeFlags.COLLIDE_SHAPES)) != 0
-        robot_shapes = np.flatnonzero(collide & (body >= 0))
-        unsupported = sorted({int(kinds[s]) for s in robot_shapes} - {HC.GEO_SPHERE, HC.GEO_CAPSULE, HC.GEO_BOX})
-        if unsupported:
-            raise ValueError(f"SimCfg.contact_path='probes' supports sphere, capsule and box robot shapes; this robot "
-                             f"has colliding shapes of newton.GeoType {unsupported} (use contact_path='newton')")
-        self._terrain_shape = int(np.flatnonzero(kinds == int(newton.GeoType.HFIELD))[0])
-        table = HC.build_probes(robot_shapes, kinds, m.shape_scale.numpy(), m.shape_transform.numpy(), body, tm.cell_m)
-        dev = self.device
-        self._probes = {"shape": wp.array(table["shape"], dtype=wp.int32, device=dev),
-                        "body": wp.array(table["body"], dtype=wp.int32, device=dev),
-                        "local": wp.array(table["local"], dtype=wp.vec3, device=dev),
-                        "radius": wp.array(table["radius"], dtype=wp.float32, device=dev)}
-        self.probes_per_env = len(table["shape"]) // self.num_envs
-        self._probe_heights = upload_heights(tm.heights_m, device=dev)
-        self.pipeline = None
-        self.contacts = newton.Contacts(self.solver.get_max_contact_count(), 0, device=dev)
-        self._probe_of_contact = wp.full(self.contacts.rigid_contact_max, -1, dtype=wp.int32, device=dev)
-        self._probe_overflow = wp.zeros(1, dtype=wp.int32, device=dev)
-        self.probe_overflow_count = wp.to_torch(self._probe_overflow)
-        """[1] int32: detections whose probe contacts did not all fit the contact buffer (cumulative)."""
-        self._terrain_margin = float(m.shape_margin.numpy()[self._terrain_shape])
-        self._probe_contacts_fn = HC.hfield_probe_contacts
-
     def _collide(self, state) -> None:
         """Terrain contacts for ``state`` into ``self.contacts`` (Newton pipeline or the probe kernel)."""
-        if self._probes is None:
+        if self.probe_contacts is None:
             self.pipeline.collide(state, self.contacts)
-            return
-        tm = self.terrain
-        self._probe_contacts_fn(state.body_q, self._probes, self._probe_heights, tm.origin_xy_m, tm.cell_m,
-                              self.cfg.contact_gap_m, self._terrain_shape, self._terrain_margin,
-                              self.model.shape_margin, self.contacts, self._probe_of_contact, self._probe_overflow,
-                              self.device)
+        else:
+            self.probe_contacts.collide(state)
 
     def _build_buffers(self, spawn_xyz_m) -> None:
         n, j, dev = self.num_envs, self.num_joints, self.device

@@ -1,0 +1,56 @@
+"""Terrain contacts from xp_engine's probe-sphere kernel for a Newton model (``SimCfg.contact_path="probes"``).
+
+Builds the probe table of every colliding robot shape once, owns a ``newton.Contacts`` buffer sized like MuJoCo's
+contact capacity, and rewrites it on ``collide(state)`` (graph-capturable: launches only).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from xp_engine.kernels import hfield_contacts as HC
+from xp_engine.kernels.common import upload_heights
+from xp_engine.terrain.map import TerrainMap
+
+
+class ProbeContacts:
+    """``contacts``: the newton.Contacts the solver reads; ``probes_per_env``; ``overflow_count`` [1] int32 torch view
+    (detections whose contacts did not all fit the buffer, cumulative)."""
+
+    def __init__(self, model, terrain: TerrainMap, capacity: int, gap_m: float, num_envs: int, device: str):
+        import newton
+
+        if (int(newton.GeoType.SPHERE), int(newton.GeoType.CAPSULE), int(newton.GeoType.BOX)) != (
+                HC.GEO_SPHERE, HC.GEO_CAPSULE, HC.GEO_BOX):
+            raise RuntimeError("newton.GeoType numbering differs from kernels/hfield_contacts.py's (Newton upgrade?)")
+        kinds, body = model.shape_type.numpy(), model.shape_body.numpy()
+        collide = (model.shape_flags.numpy() & int(newton.ShapeFlags.COLLIDE_SHAPES)) != 0
+        robot_shapes = np.flatnonzero(collide & (body >= 0))
+        unsupported = sorted({int(kinds[s]) for s in robot_shapes} - {HC.GEO_SPHERE, HC.GEO_CAPSULE, HC.GEO_BOX})
+        if unsupported:
+            raise ValueError(f"SimCfg.contact_path='probes' supports sphere, capsule and box robot shapes; this robot "
+                             f"has colliding shapes of newton.GeoType {unsupported} (use contact_path='newton')")
+        self.terrain, self.gap_m, self.device = terrain, float(gap_m), device
+        self.terrain_shape = int(np.flatnonzero(kinds == int(newton.GeoType.HFIELD))[0])
+        self.terrain_margin = float(model.shape_margin.numpy()[self.terrain_shape])
+        self.shape_margin = model.shape_margin
+        table = HC.build_probes(robot_shapes, kinds, model.shape_scale.numpy(), model.shape_transform.numpy(), body,
+                                terrain.cell_m)
+        self.probes = {"shape": wp.array(table["shape"], dtype=wp.int32, device=device),
+                       "body": wp.array(table["body"], dtype=wp.int32, device=device),
+                       "local": wp.array(table["local"], dtype=wp.vec3, device=device),
+                       "radius": wp.array(table["radius"], dtype=wp.float32, device=device)}
+        self.probes_per_env = len(table["shape"]) // num_envs
+        self.heights = upload_heights(terrain.heights_m, device=device)
+        self.contacts = newton.Contacts(capacity, 0, device=device)
+        self.probe_of_contact = wp.full(capacity, -1, dtype=wp.int32, device=device)
+        self._overflow = wp.zeros(1, dtype=wp.int32, device=device)
+        self.overflow_count = wp.to_torch(self._overflow)
+
+    def collide(self, state) -> None:
+        """Rewrite ``contacts`` for the bodies of ``state`` (``state.body_q``)."""
+        tm = self.terrain
+        HC.hfield_probe_contacts(state.body_q, self.probes, self.heights, tm.origin_xy_m, tm.cell_m, self.gap_m,
+                                 self.terrain_shape, self.terrain_margin, self.shape_margin, self.contacts,
+                                 self.probe_of_contact, self._overflow, self.device)
