@@ -30,8 +30,8 @@ from xp_engine.kernels import base_state as BS
 from xp_engine.kernels.common import upload_heights
 from xp_engine.kernels.edges import compute_edge_mask, feet_on_edge
 from xp_engine.kernels.scandots import ScandotGrid, noisy_elevation_map_noise, sample_scandots
-from xp_engine.sim.physics import PhysicsCore
 from xp_engine.sim.build_timer import BuildTimer
+from xp_engine.sim.physics import PhysicsCore
 from xp_engine.task import goals as G
 from xp_engine.task import observations as O
 from xp_engine.task.commands import command_resample_due, resample_commands
