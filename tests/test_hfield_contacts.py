@@ -31,7 +31,7 @@ def _terrain():
     return h
 
 
-def _run(device, world_pts, radius, heights, body_rot=(0.0, 0.0, 0.0, 1.0)):
+def _run(device, world_pts, radius, heights, body_rot=(0.0, 0.0, 0.0, 1.0), capacity=None):
     """Probes fixed in one body at the origin with rotation ``body_rot`` (xyzw): local = R^T world."""
     q = np.asarray(body_rot, np.float64)
     u, w = -q[:3], q[3]
@@ -43,8 +43,9 @@ def _run(device, world_pts, radius, heights, body_rot=(0.0, 0.0, 0.0, 1.0)):
               "local": wp.array(local.astype(np.float32), dtype=wp.vec3, device=device),
               "radius": wp.array(radius.astype(np.float32), device=device)}
     body_q = wp.array([np.concatenate([[0, 0, 0], q]).astype(np.float32)], dtype=wp.transform, device=device)
-    contacts = newton.Contacts(2 * n, 0, device=device)
-    probe_of = wp.full(2 * n, -1, dtype=wp.int32, device=device)
+    cap = 2 * n if capacity is None else capacity
+    contacts = newton.Contacts(cap, 0, device=device)
+    probe_of = wp.full(cap, -1, dtype=wp.int32, device=device)
     overflow = wp.zeros(1, dtype=wp.int32, device=device)
     hfield_probe_contacts(body_q, probes, upload_heights(heights, device=device), ORIGIN, CELL, GAP, 99, 0.0,
                           wp.zeros(n, dtype=wp.float32, device=device), contacts, probe_of, overflow, device)
@@ -53,6 +54,7 @@ def _run(device, world_pts, radius, heights, body_rot=(0.0, 0.0, 0.0, 1.0)):
            ("shape0", "shape1", "point0", "point1", "offset1", "normal", "margin1")}
     out["probe"] = probe_of.numpy()[:k]
     out["generation"] = int(contacts.contact_generation.numpy()[0])
+    out["overflow"] = int(overflow.numpy()[0])
     return out
 
 
@@ -149,3 +151,11 @@ def test_build_probes_places_probes_in_the_body_frame():
     table = build_probes([0], [GEO_SPHERE], [(0.02, 0, 0)], [[0.1, 0, 0, 0, 0, s, s]], [5], CELL)
     np.testing.assert_allclose(table["local"], [[0.1, 0.0, 0.0]], atol=1e-7)
     assert table["body"].tolist() == [5] and table["shape"].tolist() == [0]
+
+
+def test_full_buffer_keeps_the_count_at_capacity_and_counts_the_overflow(device):
+    pts = np.array([[-0.2 + 0.05 * k, -0.1, 0.015] for k in range(4)])  # four toes 5 mm into flat ground
+    out = _run(device, pts, np.full(4, 0.02), _terrain(), capacity=3)
+    assert len(out["probe"]) == 3 and len(set(out["probe"].tolist())) == 3
+    assert out["overflow"] == 1
+    assert _run(device, pts, np.full(4, 0.02), _terrain())["overflow"] == 0
