@@ -91,7 +91,11 @@ def run_case(args, n: int, terrain_kind: str) -> dict:
         "overflow_substeps_per_env": float(core.overflow_count.float().mean()),
         "resets_per_env_per_s": (float(fall_reset.count) / (n * args.steps * cfg.policy_dt_s)
                                  if fall_reset is not None else None),
+        "contacts_per_env": int(core.contacts.rigid_contact_count.numpy()[0]) / n,  # after the last substep
     }
+    narrow = getattr(core.pipeline, "narrow_phase", None) if core.pipeline is not None else None
+    if narrow is not None and getattr(narrow, "triangle_pairs_count", None) is not None:
+        rec["triangle_pairs_per_env"] = int(narrow.triangle_pairs_count.numpy()[0]) / n  # heightfield, last substep
     if rec["standing_fraction"] < 0.5:
         rec["warning"] = "workload check failed: fewer than half the robots are standing"
     del core

@@ -17,7 +17,7 @@ from pathlib import Path
 COLUMNS = {
     "physics": ["num_envs", "terrain", "contact_path", "colliders", "pd_mode", "collision_args", "sim_args", "steps",
                 "reset_fallen", "policy_steps_per_s", "physics_steps_per_s", "ms_per_policy_step", "standing_fraction",
-                "resets_per_env_per_s", "overflow_substeps_per_env"],
+                "resets_per_env_per_s", "overflow_substeps_per_env", "contacts_per_env", "triangle_pairs_per_env"],
     "env_step": ["num_envs", "task", "step_graph", "graph_replays", "env_steps_per_s", "raw_physics_steps_per_s",
                  "env_over_raw", "env_ms_per_step", "raw_ms_per_step", "finite"],
     "cold_start": None,

@@ -56,7 +56,7 @@ class SimCfg:
     triangle_pairs_per_shape: int = 48
     """Newton contact path on a heightfield: capacity of the narrow phase's triangle-pair buffer per colliding robot
     shape (Newton's own estimate is 128, about 818 MiB at 4096 envs). A walking A1 on the parkour map hands about
-    90 triangles per substep to the narrow phase (CPU count, 2026-12-15); one lying flat on 5 cm cells, by its
+    80 triangles per substep to the narrow phase (CPU count, 2026-12-15, docs/design.md); one lying flat on 5 cm cells, by its
     shapes' footprints, about 360, i.e. 17 per shape."""
     collide_every_substeps: int = 1
     """Newton contact path: run collision detection every this many substeps (a divisor of ``decimation``; the first
