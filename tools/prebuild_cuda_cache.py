@@ -41,6 +41,8 @@ def register_modules(num_envs: int) -> None:
         env.step(torch.zeros(num_envs, 12))
     flat = PhysicsCore(SimCfg(num_envs=num_envs, device="cpu"))
     flat.step()
+    probes = PhysicsCore(SimCfg(num_envs=num_envs, device="cpu", contact_path="probes"), terrain=env.terrain)
+    probes.step()
     for self_hits in (True, False):
         cam = DepthCamera(DepthCameraCfg(self_hits=self_hits), env.terrain, robot_shapes_from_core(env.sim), num_envs,
                           "cpu", env.sim.bodies_per_env)
