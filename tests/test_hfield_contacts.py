@@ -159,3 +159,16 @@ def test_full_buffer_keeps_the_count_at_capacity_and_counts_the_overflow(device)
     assert len(out["probe"]) == 3 and len(set(out["probe"].tolist())) == 3
     assert out["overflow"] == 1
     assert _run(device, pts, np.full(4, 0.02), _terrain())["overflow"] == 0
+
+
+def test_riser_in_the_next_cell_is_found(device):
+    """A toe 2 mm short of the cell where the 0.2 m riser rises (x in [-0.05, 0]) still meets the riser: its
+    separation is the distance to the riser's plane minus the radius, 2.62 cm - 2 cm."""
+    pts = np.array([[-0.052, -0.1, 0.1]])
+    out = _run(device, pts, np.array([0.02]), _terrain())
+    assert list(out["probe"]) == [0]
+    n = np.array([-0.2, 0.05]) / np.hypot(0.2, 0.05)  # the riser's normal in the x-z plane
+    np.testing.assert_allclose(out["normal"][0][[0, 2]], n, atol=1e-4)
+    foot_of_riser = np.array([-0.05, 0.0])
+    expected = float(n @ (pts[0, [0, 2]] - foot_of_riser)) - 0.02
+    np.testing.assert_allclose(_separation(out, pts, np.array([0.02]))[0], expected, atol=1e-5)

@@ -4,7 +4,8 @@ Each colliding robot shape is represented by probe spheres fixed in its body: a 
 three spheres on its axis (the ends and the middle), a box by points of radius 0 on its surface, on a lattice at
 most one terrain cell apart along every axis (corners, edges and faces). A probe of centre ``p``
 (world) and radius ``r`` is tested against the triangulated height grid (cell (i, j) split along its (i, j) -
-(i+1, j+1) diagonal) in a block of cells around it: ``c`` = the closest surface point, ``d = |p - c|``.
+(i+1, j+1) diagonal) in the cells within ``max(r + gap, cell)`` of it in x and y (at least the 3 x 3 around it):
+``c`` = the closest surface point, ``d = |p - c|``.
 
 - ``p`` above the surface at its xy: normal ``n = (p - c) / d``, separation ``d - r``;
 - ``p`` below it: ``n = (c - p) / d`` (the shortest way out), separation ``-d - r``;
@@ -173,13 +174,11 @@ def hfield_probe_contacts_kernel(
     nx = heights.shape[0]
     ny = heights.shape[1]
     reach = r + gap
-    m = 1 + int(reach / cell)
-    ci = int(wp.floor((p[0] - x0) / cell))
-    cj = int(wp.floor((p[1] - y0) / cell))
-    i_lo = wp.clamp(ci - m + 1, 0, nx - 2)
-    i_hi = wp.clamp(ci + m - 1, 0, nx - 2)
-    j_lo = wp.clamp(cj - m + 1, 0, ny - 2)
-    j_hi = wp.clamp(cj + m - 1, 0, ny - 2)
+    span = wp.max(reach, cell)  # at least the 3 x 3 cells around the probe (a riser next door, a deep corner)
+    i_lo = wp.clamp(int(wp.floor((p[0] - x0 - span) / cell)), 0, nx - 2)
+    i_hi = wp.clamp(int(wp.floor((p[0] - x0 + span) / cell)), 0, nx - 2)
+    j_lo = wp.clamp(int(wp.floor((p[1] - y0 - span) / cell)), 0, ny - 2)
+    j_hi = wp.clamp(int(wp.floor((p[1] - y0 + span) / cell)), 0, ny - 2)
     # early out: the probe is above every vertex of its block by more than its reach
     top = float(-1.0e30)
     for i in range(i_lo, i_hi + 2):
@@ -310,10 +309,9 @@ def hfield_probe_contacts_numpy(probe_world: np.ndarray, radius: np.ndarray, hei
             out.append(None)
             continue
         reach = r + gap_m
-        m = 1 + int(reach / cell_m)
-        ci, cj = int(np.floor((p[0] - x0) / cell_m)), int(np.floor((p[1] - y0) / cell_m))
-        i_lo, i_hi = np.clip([ci - m + 1, ci + m - 1], 0, nx - 2)
-        j_lo, j_hi = np.clip([cj - m + 1, cj + m - 1], 0, ny - 2)
+        span = max(reach, cell_m)
+        i_lo, i_hi = np.clip(np.floor((p[0] - x0 + np.array([-span, span])) / cell_m).astype(int), 0, nx - 2)
+        j_lo, j_hi = np.clip(np.floor((p[1] - y0 + np.array([-span, span])) / cell_m).astype(int), 0, ny - 2)
         if p[2] - reach > h[i_lo:i_hi + 2, j_lo:j_hi + 2].max():
             out.append(None)
             continue
