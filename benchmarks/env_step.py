@@ -26,7 +26,10 @@ def run_case(args, n: int, capture: bool) -> dict:
     from xp_engine.task.env import ParkourEnv
     from xp_engine.task.env_cfg import ENV_PRESETS
 
-    env = ParkourEnv(dataclasses.replace(ENV_PRESETS[args.task](num_envs=n, device=args.device), capture_step=capture))
+    cfg = ENV_PRESETS[args.task](num_envs=n, device=args.device)
+    if args.contact_path:
+        cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, contact_path=args.contact_path))
+    env = ParkourEnv(dataclasses.replace(cfg, capture_step=capture))
     gen = torch.Generator(device=env.device).manual_seed(0)
     actions = torch.randn(n, 12, generator=gen, device=env.device) * args.action_std
     for _ in range(args.warmup):
@@ -67,6 +70,8 @@ def main() -> None:
     p.add_argument("--action-std", type=float, default=0.5)
     p.add_argument("--eager-envs", type=int, nargs="*", default=[4096],
                    help="also time the eager (uncaptured) step at these env counts")
+    p.add_argument("--contact-path", default=None, choices=["mujoco", "newton", "probes"],
+                   help="terrain contacts (SimCfg.contact_path); default: the preset's")
     p.add_argument("--out", default=None)
     args = p.parse_args()
     from xp_engine.sim.physics import resolve_device

@@ -24,9 +24,9 @@ for spec in "$@"; do
     physics4k) $T $PY benchmarks/physics.py --envs 4096 --terrain flat parkour --out "$OUT/physics_4096.json" 2>&1 | grep '^{\|^\[' ;;
     parkour4k) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --out "$OUT/physics_parkour_4096.json" 2>&1 | grep '^{\|^\[' ;;
     parkour_knobs)  # one contact knob at a time, 4096 envs on the parkour map, fallen robots reset (limit per variant)
-      for v in "--contact-path probes" "--sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01" \
-               "--collision-arg reduce_contacts=false" "--collision-arg max_triangle_pairs=1000000" \
-               "--sim-arg cylinders_as_capsules=false" "--colliders feet_trunk" "--contact-path mujoco"; do
+      for v in "" "--contact-path probes" "--contact-path probes --sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01" \
+               "--contact-path mujoco" "--colliders feet_trunk" "--sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01" \
+               "--collision-arg reduce_contacts=false" "--collision-arg max_triangle_pairs=1000000" "--sim-arg cylinders_as_capsules=false"; do
         $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_parkour_knobs.jsonl" ;;
     falls) $T $PY benchmarks/falls_by_terrain.py --envs 4096 --paths newton probes --out "$OUT/falls_by_terrain.json" 2>&1 | grep '^{' ;;
     cachepack)  # the Warp kernel cache this machine compiled, to carry to the next fresh machine
@@ -38,6 +38,7 @@ for spec in "$@"; do
         $T $PY benchmarks/physics.py --envs 4096 --terrain ${VARIANT_TERRAIN:-parkour flat} --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_variants.jsonl" ;;
     env8k) $T $PY benchmarks/env_step.py --envs 8192 --eager-envs --out "$OUT/env_step_8192.json" 2>&1 | grep '^{' ;;
     envg) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs --out "$OUT/env_step_graph.json" 2>&1 | grep '^{' ;;
+    envp) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs --contact-path probes --out "$OUT/env_step_probes.json" 2>&1 | grep '^{' ;;
     env) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs 4096 --out "$OUT/env_step.json" 2>&1 | grep '^{\|^\[' ;;
     tests) $T $PY -m pytest -q tests -k "cuda" -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests_cuda.txt" ;;
     alltests) $T $PY -m pytest -q tests -p no:cacheprovider 2>&1 | tail -30 | tee "$OUT/tests_all.txt" ;;
