@@ -27,6 +27,7 @@ for spec in "$@"; do
       for v in "" "--contact-path probes" "--contact-path probes --sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01" \
                "--contact-path mujoco" "--colliders feet_trunk" "--sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01" \
                "--collision-arg reduce_contacts=false" "--collision-arg max_triangle_pairs=1000000" "--sim-arg cylinders_as_capsules=false"; do
+        [ -n "${KNOBS:-}" ] && [ "$((k=${k:-0}+1))" -gt "$KNOBS" ] && break  # KNOBS=3: the first three only
         $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_parkour_knobs.jsonl" ;;
     falls) $T $PY benchmarks/falls_by_terrain.py --envs 4096 --paths newton probes --out "$OUT/falls_by_terrain.json" 2>&1 | grep '^{' ;;
     cachepack)  # the Warp kernel cache this machine compiled, to carry to the next fresh machine
@@ -44,7 +45,7 @@ for spec in "$@"; do
     alltests) $T $PY -m pytest -q tests -p no:cacheprovider 2>&1 | tail -30 | tee "$OUT/tests_all.txt" ;;
     kernels) $T $PY benchmarks/kernels.py --device cuda:0 --out "$OUT/kernels.json" 2>&1 | tail -12 ;;
     depth) $T $PY benchmarks/depth.py --device cuda:0 --out "$OUT/depth.json" 2>&1 | tail -12 ;;
-    train) $T $PY -m xp_engine.train --max-iterations ${TRAIN_ITERS:-30} --log-dir "$OUT/logs" --run-name gpu --no-export 2>&1 | grep -E "xp_engine|Mean reward|terrain_level|steps/s|Iteration time|Computation|Total" | tail -40 ;;
+    train) $T $PY -m xp_engine.train --max-iterations ${TRAIN_ITERS:-30} --log-dir "$OUT/logs" --run-name gpu --no-export ${TRAIN_ARGS:-} 2>&1 | grep -E "xp_engine|Mean reward|terrain_level|steps/s|Iteration time|Computation|Total" | tail -40 ;;
     *) echo "unknown stage $stage" ;;
   esac
 done

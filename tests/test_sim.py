@@ -209,7 +209,8 @@ def test_stands_on_box_top_heightfield(device, path, collide_every, gap_m):
 def test_triangle_pair_capacity_follows_colliding_shapes():
     """The heightfield narrow phase gets triangle_pairs_per_shape x colliding shapes (21 per A1 + the terrain)."""
     tm = flat_map(size_m=4.0, cell_m=0.1)
-    core = PhysicsCore(SimCfg(num_envs=2, device="cpu", triangle_pairs_per_shape=100_000), terrain=tm)
+    core = PhysicsCore(SimCfg(num_envs=2, device="cpu", contact_path="newton", triangle_pairs_per_shape=100_000),
+                       terrain=tm)
     assert core.pipeline.narrow_phase.max_triangle_pairs == 100_000 * (2 * 21 + 1)
     with pytest.raises(ValueError, match="triangle_pairs_per_shape"):
         SimCfg(triangle_pairs_per_shape=0)
