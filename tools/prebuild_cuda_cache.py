@@ -13,13 +13,17 @@ cached module is found there.
 
 The modules are found by running the CPU paths once with the GPU configuration (the full parkour map, the
 default contact path, the depth camera, the terrain kernels), so closure-generated kernels (Newton, mujoco_warp)
-are registered with the same specializations; each is then compiled for ``sm_<arch>`` as CUBIN. Modules that
-only a CUDA run creates still compile there.
+are registered with the same specializations; each is then compiled for ``sm_<arch>`` as CUBIN. A module's cache
+folder also depends on the block size it is launched with, and Warp launches every CPU kernel with block_dim 1:
+the explicit ``block_dim`` of each launch (mujoco_warp's tiled kernels) is recorded during the CPU run and the
+module is compiled for each of them as well as for its default. Modules that only a CUDA run creates (code paths
+taken on ``device.is_cuda`` only, such as mujoco_warp's graph-conditional solver loop) still compile there.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -49,6 +53,47 @@ def register_modules(num_envs: int) -> None:
         cam.render(env.sim.state_0.body_q)
 
 
+@contextlib.contextmanager
+def recorded_launch_block_dims():
+    """Within this context Warp's launch entry points record each launch's requested ``block_dim`` per module,
+    before Warp resolves it to 1 on the CPU. Yields ``{module name: set of block_dims > 1}``, filled as launches
+    happen; the entry points are restored on exit."""
+    import warp as wp
+    from warp._src import context
+
+    seen: dict = {}
+
+    def recording(original):
+        def launch(kernel, *args, block_dim=None, **kwargs):
+            module = getattr(kernel, "module", None)
+            if module is not None and block_dim is not None and int(block_dim) > 1:  # 1: the CPU's own resolution
+                seen.setdefault(module.name, set()).add(int(block_dim))
+            return original(kernel, *args, block_dim=block_dim, **kwargs)
+
+        return launch
+
+    saved = context.launch, wp.launch, wp.launch_tiled
+    context.launch = wp.launch = recording(context.launch)  # launch_tiled calls the module-level name
+    wp.launch_tiled = recording(wp.launch_tiled)
+    try:
+        yield seen
+    finally:
+        context.launch, wp.launch, wp.launch_tiled = saved
+
+
+def compile_module(module, arch: list[int], block_dims: set, ptx: bool) -> None:
+    """Compile ``module`` for each architecture at its default block size and at every recorded one."""
+    import warp as wp
+
+    wp.compile_aot_module(module, arch=arch, use_ptx=False)
+    if ptx:
+        wp.compile_aot_module(module, arch=75, use_ptx=True)
+    for block_dim in sorted(block_dims - {module.options["block_dim"]}):
+        options = module.resolve_options(wp.config, block_dim=block_dim)
+        for a in arch:
+            module._compile(None, output_arch=a, use_ptx=False, options=options)
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", required=True, help="kernel cache folder to fill (becomes WARP_CACHE_PATH on the GPU)")
@@ -62,7 +107,8 @@ def main() -> int:
     wp.config.log_level = wp.LOG_WARNING
     wp.init()
     t0 = time.perf_counter()
-    register_modules(args.envs)
+    with recorded_launch_block_dims() as block_dims:
+        register_modules(args.envs)
     from warp._src.context import user_modules
 
     modules = list(user_modules.values())
@@ -71,14 +117,14 @@ def main() -> int:
         if not m.kernels:
             continue
         try:
-            wp.compile_aot_module(m, arch=args.arch, use_ptx=False)
-            if args.ptx:
-                wp.compile_aot_module(m, arch=75, use_ptx=True)
+            compile_module(m, args.arch, block_dims.get(m.name, set()), args.ptx)
             ok += 1
             print(f"[prebuild] {k + 1}/{len(modules)} {m.name}", flush=True)
         except Exception as err:  # a module that cannot be compiled ahead of time compiles on the GPU instead
             failed.append(f"{m.name}: {type(err).__name__}: {err}"[:200])
     size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(args.out) for f in fs)
+    variants = sum(len(v) for v in block_dims.values())
+    print(f"[prebuild] {variants} explicit launch block sizes over {len(block_dims)} modules")
     print(f"[prebuild] {ok} modules compiled for sm_{args.arch} in {time.perf_counter() - t0:.0f} s; "
           f"{len(failed)} failed; cache {size / 2**20:.1f} MiB at {args.out}")
     for line in failed:
