@@ -29,9 +29,9 @@ for spec in "$@"; do
                "--collision-arg reduce_contacts=false" "--collision-arg max_triangle_pairs=1000000" "--sim-arg cylinders_as_capsules=false"; do
         [ -n "${KNOBS:-}" ] && [ "$((k=${k:-0}+1))" -gt "$KNOBS" ] && break  # KNOBS=3: the first three only
         $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_parkour_knobs.jsonl" ;;
-    parkour_probes) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --contact-path probes 2>&1 | grep '^{' | tee "$OUT/physics_parkour_probes.jsonl" ;;
-    parkour_newton) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 2>&1 | grep '^{' | tee "$OUT/physics_parkour_newton.jsonl" ;;
-    probes_every2) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --contact-path probes --sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01 2>&1 | grep '^{' | tee "$OUT/physics_probes_every2.jsonl" ;;
+    parkour_probes) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --contact-path probes --out "$OUT/physics_parkour_probes.json" 2>&1 | grep '^{' ;;
+    parkour_newton) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --out "$OUT/physics_parkour_newton.json" 2>&1 | grep '^{' ;;
+    probes_every2) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --contact-path probes --sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01 --out "$OUT/physics_probes_every2.json" 2>&1 | grep '^{' ;;
     probes_sizes) $T $PY benchmarks/physics.py --envs 1024 8192 --terrain parkour --contact-path probes --out "$OUT/physics_probes_1024_8192.json" 2>&1 | grep '^{' ;;
     falls) $T $PY benchmarks/falls_by_terrain.py --envs 4096 --paths newton probes --out "$OUT/falls_by_terrain.json" 2>&1 | grep '^{' ;;
     cachepack)  # the Warp kernel cache this machine compiled, to carry to the next fresh machine
