@@ -30,7 +30,7 @@ for spec in "$@"; do
         [ -n "${KNOBS:-}" ] && [ "$((k=${k:-0}+1))" -gt "$KNOBS" ] && break  # KNOBS=3: the first three only
         $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_parkour_knobs.jsonl" ;;
     parkour_probes) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --contact-path probes --out "$OUT/physics_parkour_probes.json" 2>&1 | grep '^{' ;;
-    parkour_newton) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --out "$OUT/physics_parkour_newton.json" 2>&1 | grep '^{' ;;
+    parkour_newton) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --contact-path newton --out "$OUT/physics_parkour_newton.json" 2>&1 | grep '^{' ;;
     probes_every2) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --contact-path probes --sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01 --out "$OUT/physics_probes_every2.json" 2>&1 | grep '^{' ;;
     probes_sizes) $T $PY benchmarks/physics.py --envs 1024 8192 --terrain parkour --contact-path probes --out "$OUT/physics_probes_1024_8192.json" 2>&1 | grep '^{' ;;
     falls) $T $PY benchmarks/falls_by_terrain.py --envs 4096 --paths newton probes --out "$OUT/falls_by_terrain.json" 2>&1 | grep '^{' ;;
@@ -42,7 +42,7 @@ for spec in "$@"; do
       for v in "--contact-path mujoco" "--colliders feet_trunk" "--pd-mode drive"; do
         $T $PY benchmarks/physics.py --envs 4096 --terrain ${VARIANT_TERRAIN:-parkour flat} --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_variants.jsonl" ;;
     env8k) $T $PY benchmarks/env_step.py --envs 8192 --eager-envs --out "$OUT/env_step_8192.json" 2>&1 | grep '^{' ;;
-    envg) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs --out "$OUT/env_step_graph.json" 2>&1 | grep '^{' ;;
+    envg) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs --contact-path newton --out "$OUT/env_step_graph.json" 2>&1 | grep '^{' ;;
     envp) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs --contact-path probes --out "$OUT/env_step_probes.json" 2>&1 | grep '^{' ;;
     env) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs 4096 --out "$OUT/env_step.json" 2>&1 | grep '^{\|^\[' ;;
     tests) $T $PY -m pytest -q tests -k "cuda" -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests_cuda.txt" ;;

@@ -115,13 +115,16 @@ def _key_value(text: str) -> tuple[str, object]:
 
 
 def main() -> None:
+    from xp_engine.sim.config import SimCfg
+
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--device", default=None)
     p.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 8192])
     p.add_argument("--terrain", nargs="+", default=["flat", "parkour"], choices=["flat", "parkour"])
     p.add_argument("--actions", default="trot", choices=["trot", "random"])
     p.add_argument("--pd-mode", default="torque", choices=["torque", "drive"])
-    p.add_argument("--contact-path", default="newton", choices=["mujoco", "newton", "probes"])
+    p.add_argument("--contact-path", default=SimCfg.contact_path, choices=["mujoco", "newton", "probes"],
+                   help="terrain contacts (default: SimCfg's)")
     p.add_argument("--colliders", default="all", choices=["all", "feet_trunk", "feet"])
     p.add_argument("--nconmax", type=int, default=48)
     p.add_argument("--njmax", type=int, default=160)

@@ -42,7 +42,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--max-iterations", type=int, default=None)
     p.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: CUDA when available)")
     p.add_argument("--contact-path", choices=("newton", "probes", "mujoco"), default=None,
-                   help="terrain contacts (SimCfg.contact_path; default: the preset's, newton)")
+                   help="terrain contacts (SimCfg.contact_path; default: the preset's, probes)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--log-dir", default="logs/xp_engine")
     p.add_argument("--run-name", default=None)

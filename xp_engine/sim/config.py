@@ -19,8 +19,9 @@ class SimCfg:
     limits, in an xp_engine Warp kernel at every substep and writes it to ``control.joint_f`` (the reference's
     explicit PD); ``"drive"`` uses Newton joint-target drives (MuJoCo position actuators, damping implicit).
     ``contact_path``: ``"mujoco"`` = MuJoCo's own collision detection on the heightfield; ``"newton"`` = Newton's
-    CollisionPipeline feeding contacts to MuJoCo (the default: no toe tunnelling at sharp steps, no capacity
-    overflow; docs/design.md); ``"probes"`` = xp_engine's probe-sphere heightfield kernel
+    CollisionPipeline feeding contacts to MuJoCo (no toe tunnelling at sharp steps; docs/design.md); ``"probes"``
+    (the default: 6x the Newton pipeline's speed on the parkour map on an H100, the same falls per sub-terrain on
+    the CPU) = xp_engine's probe-sphere heightfield kernel
     (``kernels/hfield_contacts.py``: spheres, capsule axes, box corners and edges against the triangulated grid) feeding
     MuJoCo the same way (on a ground plane it falls back to the Newton pipeline). ``terrain_colliders``: which robot shapes collide at all
     (robots never collide with each other or themselves): ``"all"`` link shapes, ``"feet_trunk"``, ``"feet"``.
@@ -45,7 +46,7 @@ class SimCfg:
     init_height_m: float = 0.42
     spawn_spacing_m: float = 1.0
     """Spacing of the default spawn grid when no spawn positions are given [m]."""
-    contact_path: str = "newton"
+    contact_path: str = "probes"
     terrain_colliders: str = "all"
     cylinders_as_capsules: bool = True
     """Collide the robot file's cylinders (the A1's hip and shoulder) as capsules of the same radius and axis
