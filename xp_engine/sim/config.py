@@ -20,7 +20,7 @@ class SimCfg:
     explicit PD); ``"drive"`` uses Newton joint-target drives (MuJoCo position actuators, damping implicit).
     ``contact_path``: ``"mujoco"`` = MuJoCo's own collision detection on the heightfield; ``"newton"`` = Newton's
     CollisionPipeline feeding contacts to MuJoCo (no toe tunnelling at sharp steps; docs/design.md); ``"probes"``
-    (the default: 6x the Newton pipeline's speed on the parkour map on an H100, the same falls per sub-terrain on
+    (the default: 4x the Newton pipeline's speed on the parkour map on an H100, the same falls per sub-terrain on
     the CPU) = xp_engine's probe-sphere heightfield kernel
     (``kernels/hfield_contacts.py``: spheres, capsule axes, box corners and edges against the triangulated grid) feeding
     MuJoCo the same way (on a ground plane it falls back to the Newton pipeline). ``terrain_colliders``: which robot shapes collide at all
