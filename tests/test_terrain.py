@@ -280,3 +280,51 @@ def test_goals_on_walkable_ground_small_maps(seed):
 def test_goals_on_walkable_ground_full_maps():
     _check_goals(generate_terrain(dataclasses.replace(default_terrain_cfg(), roughness_m=(0.0, 0.0))))
     _check_goals(generate_terrain(dataclasses.replace(camera_terrain_cfg(), roughness_m=(0.0, 0.0))))
+
+
+# --- obstacle sizes as the reference generator carves them ----------------------------------------------------
+
+
+def _reference_carved_cells(size_m: float, cell_m: float) -> int:
+    """The reference's (extreme-parkour legged_gym/utils/terrain.py) hurdle and gap length along x:
+    ``n = round(size / horizontal_scale)``, carved as ``height_field_raw[x - n // 2 : x + n // 2]``."""
+    n = round(size_m / cell_m)
+    return len(range(100 - n // 2, 100 + n // 2))
+
+
+def _row_difficulties() -> list[float]:
+    cfg = default_terrain_cfg()
+    return [cfg.row_difficulty(r) for r in range(cfg.num_rows)]
+
+
+@pytest.mark.parametrize("exact", [False, True])
+def test_hurdle_and_gap_lengths_match_the_reference_generator(exact):
+    cfg = dataclasses.replace(SMOOTH, exact_obstacle_cells=exact)
+    hurdle_short = gap_short = 0
+    for d in _row_difficulties():  # the 10 difficulty rows of the reference map
+        thick_ref = _reference_carved_cells(0.1 + 0.3 * d, CELL)  # parkour_hurdle_terrain(stone_len=0.1 + 0.3 d)
+        gap_ref = _reference_carved_cells(0.1 + 0.7 * d, CELL)  # parkour_gap_terrain(gap_size=0.1 + 0.7 d)
+        thick_round, gap_round = round((0.1 + 0.3 * d) / CELL), round((0.1 + 0.7 * d) / CELL)
+        hurdle_short += thick_ref != thick_round
+        gap_short += gap_ref != gap_round
+        hurdle = gen.make_hurdle(np.random.default_rng(3), d, cfg).heights_m
+        runs = _runs(hurdle.max(axis=1) > 0)
+        assert len(runs) == 6
+        assert {b - a for a, b in runs} == {thick_round if exact else thick_ref}, d
+        gap = gen.make_gap(np.random.default_rng(3), d, cfg).heights_m
+        runs = _runs(np.all(gap[:, 2:-2] < 0, axis=1))
+        assert len(runs) == 6
+        assert {b - a for a, b in runs} == {gap_round if exact else gap_ref}, d
+    # at 5 cm the reference's slices make hurdles one cell thinner on 6 rows, gaps one cell narrower on 4
+    assert (hurdle_short, gap_short) == (6, 4)
+
+
+def test_gap_spacing_uses_the_uncarved_gap_size():
+    # reference: centre-to-centre distance randint(round(0.8 / hs) + gap_size, round(1.5 / hs) + gap_size),
+    # with gap_size = round(size / hs) before the carving; platforms are that minus the carved gap
+    d = 2 / 9  # gap_size = round(5.11) = 5 cells, carved 4
+    for seed in range(4):
+        h = gen.make_gap(np.random.default_rng(seed), d, SMOOTH).heights_m
+        runs = _runs(np.all(h[:, 2:-2] < 0, axis=1))
+        centres = np.array([(a + b) / 2 for a, b in runs])
+        assert np.all((np.diff(centres) >= 16 + 5) & (np.diff(centres) < 30 + 5))

@@ -1,7 +1,7 @@
 """Configuration of the parkour curriculum map (``TerrainCfg``) and its presets.
 
-Reference values are those of extreme-parkour's ``LeggedRobotCfg.terrain`` (see
-``shared/reference/extreme_parkour.md`` section 2).
+Reference values are those of extreme-parkour's ``LeggedRobotCfg.terrain``
+(https://github.com/chengxuxin/extreme-parkour, ``legged_gym/envs/base/legged_robot_config.py``).
 """
 
 from __future__ import annotations
@@ -57,6 +57,10 @@ class TerrainCfg:
     """Waypoints per sub-terrain: one at the start, ``num_goals - 2`` obstacles, one final."""
     seed: int = 0
     """Seed of the generator; the same seed gives the same map."""
+    exact_obstacle_cells: bool = False
+    """False (reference): hurdles and gaps are ``2 * (round(size / cell) // 2)`` cells long, as the reference's
+    ``[x - n // 2, x + n // 2)`` slices carve them (one cell short for odd n: at 5 cm, hurdles on 6 of the 10
+    difficulty rows and gaps on 4). True: exactly ``round(size / cell)`` cells, the size the difficulty asks for."""
 
     def __post_init__(self) -> None:
         for name in ("num_rows", "num_cols", "num_goals", "seed"):

@@ -8,8 +8,9 @@ The parameter ranges (functions of the difficulty ``d`` in [0, 1]) are those of 
 ``legged_gym/utils/terrain.py`` (``parkour_*_terrain`` and ``demo_terrain``); each type exposes them through a
 ``<kind>_ranges(d)`` function so tests and docs read the same numbers the generator uses. Lengths are drawn in
 whole cells as the reference does (``randint(round(lo / cell), round(hi / cell))``, upper bound excluded).
-Deliberate differences: obstacles are exactly ``round(size / cell)`` cells thick (the reference loses one cell of
-odd sizes with ``2 * (n // 2)``), out-of-range slices are clamped instead of wrapping, every final goal is kept
+Hurdles and gaps are ``2 * (round(size / cell) // 2)`` cells long along x, as the reference carves them
+(``[x - n // 2, x + n // 2)``: odd cell counts lose one cell); ``TerrainCfg.exact_obstacle_cells`` keeps exactly
+``round(size / cell)`` cells instead. Deliberate differences: out-of-range slices are clamped instead of wrapping, every final goal is kept
 at least 0.5 m before the sub-terrain end, the parkour goal 0 stays on the start platform when the first stone
 overlaps it, and the roughness fades to zero on the tile rim.
 """
@@ -215,8 +216,16 @@ class _Cells:
         self.mid = self.ny // 2
         self.pad = math.floor(PAD_WIDTH_M / self.hs + 1e-9)
 
+        self.exact = cfg.exact_obstacle_cells
+
     def cells(self, length_m: float) -> int:
         return round(length_m / self.hs)
+
+    def obstacle_cells(self, length_m: float) -> int:
+        """Cells along x of a hurdle or gap of ``length_m``: the reference's ``2 * (round(l / cell) // 2)`` (its
+        ``[x - n // 2, x + n // 2)`` slice), or ``round(l / cell)`` with ``TerrainCfg.exact_obstacle_cells``."""
+        n = self.cells(length_m)
+        return n if self.exact else 2 * (n // 2)
 
     def draw_cells(self, lo_m: float, hi_m: float) -> int:
         """Integer cells in [round(lo / cell), round(hi / cell)) (the lower bound when the range is empty)."""
@@ -326,7 +335,7 @@ def _hurdles(rng: np.random.Generator, difficulty: float, cfg: TerrainCfg, flat:
     n = cfg.num_goals - 2
     h = np.zeros((g.nx, g.ny))
     half = g.cells(rng.uniform(*r.half_width_m))
-    thickness = g.cells(r.thickness_m)
+    thickness = g.obstacle_cells(r.thickness_m)
     goals = np.zeros((cfg.num_goals, 2))
     x = g.cells(PLATFORM_LEN_M)
     goals[0] = (x - 1, g.mid)
@@ -384,22 +393,23 @@ def make_gap(rng: np.random.Generator, difficulty: float, cfg: TerrainCfg) -> Su
     g, r = _Cells(rng, cfg), gap_ranges(difficulty)
     n = cfg.num_goals - 2
     h = np.zeros((g.nx, g.ny))
-    gap = g.cells(r.gap_m)
+    gap_cells = g.cells(r.gap_m)  # the reference's gap_size: spaces the gaps ...
+    gap = g.obstacle_cells(r.gap_m)  # ... and carves 2 * (gap_size // 2) cells (exact_obstacle_cells: gap_size)
     depth = -float(g.quantize(rng.uniform(*r.depth_m)))
     half = g.cells(rng.uniform(*r.half_width_m))
-    spacing = (r.platform_m[0] + gap * g.hs, r.platform_m[1] + gap * g.hs)  # gap centre to gap centre [m]
+    spacing = (g.cells(r.platform_m[0]) + gap_cells, g.cells(r.platform_m[1]) + gap_cells)  # gap centre to centre
     goals = np.zeros((cfg.num_goals, 2))
     x = last = g.cells(PLATFORM_LEN_M)
     goals[0] = (x - 1, g.mid)
     for i in range(n):
-        dx = g.draw_cells(*spacing)
+        dx = int(rng.integers(*spacing)) if spacing[1] > spacing[0] else spacing[0]
         x += dx
         dy = g.draw_cells(*cfg.lateral_offset_m)
         g.fill(h, x - gap // 2, x - gap // 2 + gap, 0, g.ny, depth)
         g.band_outside(h, last, x, g.mid + dy, half, depth)
         last = x
         goals[i + 1] = (x - dx // 2, g.mid + dy)
-    goals[-1] = (x + g.draw_cells(*spacing), g.mid)
+    goals[-1] = (x + (int(rng.integers(*spacing)) if spacing[1] > spacing[0] else spacing[0]), g.mid)
     g.pad_edges(h)
     return SubTerrain(h, g.goals_m(goals))
 
