@@ -87,8 +87,14 @@ CASES = [
     ("step under a raised threshold", _step_x(0.2), "xy", {"threshold_m": 0.25}, _rows((8, 3), [])),
     ("step, no dilation", _step_x(0.2), "x", {"radius_m": 0.0}, _rows((8, 3), [3])),
     ("gap", _gap(), "x", {}, _rows((10, 3), [3, 4, 5, 6])),
-    # A one-cell trench is an edge (the reference's move_x cancels +1 and -1 there and misses it).
-    ("one-cell trench", _trench(), "x", {}, _rows((9, 3), [3, 4, 5])),
+    # A one-cell trench is not an edge in the reference (its move_x adds +1 and -1 there); trenches=True marks it.
+    ("one-cell trench", _trench(), "x", {}, _rows((9, 3), [])),
+    ("one-cell trench, trenches option", _trench(), "x", {"trenches": True}, _rows((9, 3), [3, 4, 5])),
+    ("one-cell trench xy", _trench(), "xy", {}, _rows((9, 3), [3, 4, 5])),
+    ("one-cell spike", -_trench(), "x", {}, _rows((9, 3), [2, 3, 4, 5, 6])),
+    # in 5 mm height units: a jump of exactly 15 units (0.075 m) is not an edge, 16 units is
+    ("step of exactly the threshold, units", _step_x(0.075), "x", {"vertical_step_m": 0.005}, _rows((8, 3), [])),
+    ("step just above the threshold, units", _step_x(0.08), "x", {"vertical_step_m": 0.005}, _rows((8, 3), [2, 3, 4])),
     ("stone with a sloped and a vertical side", _sloped_stone(), "x", {}, _rows((9, 3), [5, 6, 7])),
     ("band side, x mode ignores y jumps", _band_side(), "x", {}, _rows((5, 6), [])),
     ("band side, xy mode", _band_side(), "xy", {}, _cols((5, 6), [1, 2, 3])),
@@ -145,20 +151,50 @@ def test_edge_mask_matches_reference_on_generated_maps(device, seed, mode):
     np.testing.assert_array_equal(_run(terrain.heights_m, device, cell=terrain.cell_m, mode=mode), expected)
 
 
-def test_x_mode_is_the_reference_procedure():
-    # The reference: x_edge_mask = (move_x != 0) from convert_heightfield_to_trimesh, then
-    # binary_dilation(structure=ones((3, 1))). Identical to mode "x" except at one-cell trenches (see CASES).
+@pytest.mark.parametrize("seed", [0, 3])
+def test_x_mode_is_the_reference_procedure(seed):
+    # The reference (extreme-parkour legged_gym/utils/terrain.py): on the int16 height field (5 mm units),
+    # move_x from convert_heightfield_to_trimesh with slope_threshold 1.5 * hs / vs, x_edge_mask = move_x != 0,
+    # then binary_dilation(structure=ones((2 * int(0.05 / hs) + 1, 1))).
     ndimage = pytest.importorskip("scipy.ndimage")
-    terrain = generate_terrain(small_terrain_cfg())
-    h = terrain.heights_m
-    thr = np.float32(0.075)
-    move_x = np.zeros(h.shape, dtype=np.int8)
-    move_x[:-1] += h[1:] - h[:-1] > thr
-    move_x[1:] -= h[:-1] - h[1:] > thr
-    trench = np.zeros(h.shape, dtype=bool)
-    trench[1:-1] = (h[:-2] - h[1:-1] > thr) & (h[2:] - h[1:-1] > thr)
-    expected = ndimage.binary_dilation((move_x != 0) | trench, structure=np.ones((3, 1), dtype=bool))
-    np.testing.assert_array_equal(edge_mask_reference(h, terrain.cell_m, mode="x"), expected)
+    cfg = dataclasses.replace(small_terrain_cfg(), seed=seed)
+    terrain = generate_terrain(cfg)
+    hf = np.round(terrain.heights_m.astype(np.float64) / cfg.vertical_step_m).astype(np.int16)
+    slope_threshold = 1.5 * (cfg.cell_m / cfg.vertical_step_m)
+    move_x = np.zeros(hf.shape)
+    move_x[:-1] += hf[1:] - hf[:-1] > slope_threshold
+    move_x[1:] -= hf[:-1] - hf[1:] > slope_threshold
+    half = int(0.05 / cfg.cell_m)
+    expected = ndimage.binary_dilation(move_x != 0, structure=np.ones((2 * half + 1, 1)))
+    got = edge_mask_reference(terrain.heights_m, terrain.cell_m, mode="x", vertical_step_m=cfg.vertical_step_m)
+    np.testing.assert_array_equal(got, expected)
+    assert terrain.vertical_step_m == cfg.vertical_step_m
+    h = upload_heights(terrain.heights_m, device="cpu")
+    out = wp.empty(h.shape, dtype=wp.bool, device="cpu")
+    compute_edge_mask(h, terrain.cell_m, out, vertical_step_m=terrain.vertical_step_m)  # mode "x" is the default
+    np.testing.assert_array_equal(out.numpy(), expected)
+
+
+def test_threshold_jumps_in_float32_metres_vs_height_units(device):
+    # -0.98 m and -0.905 m are 15 units (exactly the threshold) apart, but their float32 difference exceeds
+    # float32(0.075): comparing metres flags the jump, comparing height units (the reference) does not.
+    h = _grid(8, 3)
+    h[:4], h[4:] = np.float32(-0.98), np.float32(-0.905)
+    assert h[4, 0] - h[3, 0] > np.float32(0.075)
+    assert edge_mask_reference(h, CELL, mode="x").any()
+    assert not edge_mask_reference(h, CELL, mode="x", vertical_step_m=0.005).any()
+    assert not _run(h, device, mode="x", vertical_step_m=0.005).any()
+    assert _run(h, device, mode="x").any()
+
+
+@pytest.mark.parametrize("seed", [0, 7])
+@pytest.mark.parametrize("mode, trenches", [("x", False), ("x", True), ("xy", False)])
+def test_edge_mask_units_match_reference_on_generated_maps(device, seed, mode, trenches):
+    terrain = generate_terrain(dataclasses.replace(small_terrain_cfg(), seed=seed))
+    kw = dict(mode=mode, trenches=trenches, vertical_step_m=terrain.vertical_step_m)
+    expected = edge_mask_reference(terrain.heights_m, terrain.cell_m, **kw)
+    assert 1000 < expected.sum() < expected.size // 4
+    np.testing.assert_array_equal(_run(terrain.heights_m, device, cell=terrain.cell_m, **kw), expected)
 
 
 def test_feet_on_edge_hand_cases(device):
@@ -216,3 +252,6 @@ def test_edge_mask_bad_input(device):
         compute_edge_mask(good, CELL, wp.empty((8, 4), dtype=wp.bool, device=device))
     with pytest.raises(ValueError, match="radius_m"):
         compute_edge_mask(good, CELL, out, radius_m=-1.0)
+    for vs in (-0.005, float("nan")):
+        with pytest.raises(ValueError, match="vertical_step_m"):
+            compute_edge_mask(good, CELL, out, vertical_step_m=vs)

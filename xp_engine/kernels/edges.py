@@ -1,20 +1,23 @@
 """Edge mask of a height grid, and the per-foot "is this foot on an edge cell" lookup (Warp + numpy references).
 
-Edge rule. A cell is a *raw* edge cell when one of its neighbours rises above it by more than ``threshold_m``:
-it is the low-side cell of a jump, exactly the cells the reference marks with ``move_x != 0`` in
-``convert_heightfield_to_trimesh`` (default threshold 1.5 * cell_m = 0.075 m at 5 cm). The mask is the raw
-mask dilated by ``radius_m`` (reference ``edge_width_thresh`` 0.05 m = one cell), which also covers the first
-cell on the high side, so a foot "within 5 cm of an edge" on either side is flagged.
+Edge rule. A neighbour *rises* above a cell when it is higher by more than ``threshold_m`` (default 1.5 *
+cell_m = 0.075 m at 5 cm, the reference's ``slope_treshold``). With ``vertical_step_m > 0`` (the terrain's
+height quantum, 5 mm) the comparison is made, as the reference makes it, in whole height units: ``round(h /
+vertical_step_m)`` against ``threshold_m / vertical_step_m`` (15 units), so a jump of exactly the threshold is
+never an edge (float32 metres flag some of them). The raw mask is then dilated by ``radius_m`` (reference
+``edge_width_thresh`` 0.05 m = one cell), which also covers the first cell on the high side, so a foot "within
+5 cm of an edge" on either side is flagged.
 
 Modes:
-- ``"x"``: the reference. Neighbours and dilation along x only (jumps the robot walks across).
-- ``"xy"`` (default): the 8 neighbours (x, y and both diagonals), so stone sides and band sides count too;
-  dilation by a disk of ``radius_m``. A diagonal neighbour is sqrt(2) cells away, so its threshold is
-  sqrt(2) * threshold_m (the same slope); with the axis threshold, 5 cm roughness of +-0.06 m alone reports
-  diagonal "jumps" on flat ground, while every real vertical jump is still seen by the axis neighbours.
-
-One deliberate difference from the reference: a cell lower than *both* x-neighbours (a one-cell trench) is an
-edge here; the reference's ``move_x`` sums +1 and -1 there and misses it.
+- ``"x"`` (default, the reference: ``move_x != 0`` of ``convert_heightfield_to_trimesh`` in extreme-parkour's
+  ``legged_gym/utils/terrain.py``, then ``binary_dilation`` by ``ones((3, 1))``): a cell is a raw edge when
+  exactly one of its x-neighbours rises above it (the reference adds +1 for the next and -1 for the previous, so
+  a one-cell trench, lower than both, sums to 0 and is not an edge); dilation along x only. ``trenches=True``
+  also marks one-cell trenches (either neighbour rising), an option.
+- ``"xy"`` (an option): a neighbour of the 8 (x, y and both diagonals) rising above the cell, so stone sides and
+  band sides count too; dilation by a disk of ``radius_m``. A diagonal neighbour is sqrt(2) cells away, so its
+  threshold is sqrt(2) * threshold_m (the same slope); with the axis threshold, 5 cm roughness of +-0.06 m alone
+  reports diagonal "jumps" on flat ground, while every real vertical jump is still seen by the axis neighbours.
 """
 
 from __future__ import annotations
@@ -66,39 +69,74 @@ def _check_threshold(threshold_m: float | None, cell_m: float) -> float:
     return thr
 
 
+def _check_vertical_step(vertical_step_m: float) -> float:
+    vs = float(vertical_step_m)
+    if not (math.isfinite(vs) and vs >= 0):
+        raise ValueError(f"vertical_step_m must be a finite height quantum >= 0 [m] (0: compare metres), got "
+                         f"{vertical_step_m}")
+    return vs
+
+
+def _thresholds(threshold_m: float | None, cell: float, vs: float) -> tuple[float, float]:
+    """(axis, diagonal) thresholds in the comparison's unit: height units when ``vs > 0``, else metres.
+
+    The default axis threshold in units is the reference's ``slope_treshold * (horizontal_scale / vertical_scale)``
+    (1.5 * 10 = 15.0 at 5 cm / 5 mm)."""
+    thr = _check_threshold(threshold_m, cell)
+    if vs > 0:
+        thr = REFERENCE_MAX_SLOPE * (cell / vs) if threshold_m is None else thr / vs
+    return thr, thr * math.sqrt(2.0)
+
+
 # ----------------------------------------------------------------------------------------------------------
 # Warp
 
 
 @wp.func
-def _rises(h: wp.array2d(dtype=wp.float32), i: int, j: int, di: int, dj: int, hc: float, thr: float) -> bool:
+def _level(h: wp.array2d(dtype=wp.float32), i: int, j: int, vs: wp.float64) -> wp.float64:
+    """Height of cell (i, j) in the comparison's unit: whole height units round(h / vs) when vs > 0, else metres."""
+    if vs > wp.float64(0.0):
+        return wp.floor(wp.float64(h[i, j]) / vs + wp.float64(0.5))
+    return wp.float64(h[i, j])
+
+
+@wp.func
+def _rises(h: wp.array2d(dtype=wp.float32), i: int, j: int, di: int, dj: int, hc: wp.float64, thr: wp.float64,
+           vs: wp.float64) -> bool:
     """True when neighbour (i + di, j + dj) exists and is higher than ``hc`` by more than ``thr``."""
     ni = i + di
     nj = j + dj
     if ni < 0 or ni >= h.shape[0] or nj < 0 or nj >= h.shape[1]:
         return False
-    return h[ni, nj] - hc > thr
+    return _level(h, ni, nj, vs) - hc > thr
 
 
 @functools.cache
-def _make_edge_mask_kernel(mode: str):
+def _make_edge_mask_kernel(mode: str, trenches: bool):
     diagonal = mode == "xy"
+    either = diagonal or trenches  # xy, or x with trenches: any rising neighbour; x: exactly one x-neighbour
 
     @wp.func
-    def raw_edge(h: wp.array2d(dtype=wp.float32), i: int, j: int, thr: float, thr_diag: float) -> bool:
-        hc = h[i, j]
-        e = _rises(h, i, j, 1, 0, hc, thr) or _rises(h, i, j, -1, 0, hc, thr)
+    def raw_edge(h: wp.array2d(dtype=wp.float32), i: int, j: int, thr: wp.float64, thr_diag: wp.float64,
+                 vs: wp.float64) -> bool:
+        hc = _level(h, i, j, vs)
+        nxt = _rises(h, i, j, 1, 0, hc, thr, vs)
+        prv = _rises(h, i, j, -1, 0, hc, thr, vs)
+        e = nxt != prv
+        if wp.static(either):
+            e = nxt or prv
         if wp.static(diagonal):
-            e = e or _rises(h, i, j, 0, 1, hc, thr) or _rises(h, i, j, 0, -1, hc, thr)
-            e = e or _rises(h, i, j, 1, 1, hc, thr_diag) or _rises(h, i, j, 1, -1, hc, thr_diag)
-            e = e or _rises(h, i, j, -1, 1, hc, thr_diag) or _rises(h, i, j, -1, -1, hc, thr_diag)
+            e = e or _rises(h, i, j, 0, 1, hc, thr, vs) or _rises(h, i, j, 0, -1, hc, thr, vs)
+            e = e or _rises(h, i, j, 1, 1, hc, thr_diag, vs) or _rises(h, i, j, 1, -1, hc, thr_diag, vs)
+            e = e or _rises(h, i, j, -1, 1, hc, thr_diag, vs) or _rises(h, i, j, -1, -1, hc, thr_diag, vs)
         return e
 
     @wp.kernel(module="unique", enable_backward=False)
     def edge_mask_kernel(
         h: wp.array2d(dtype=wp.float32),
-        thr: float,
-        thr_diag: float,
+        thr: wp.float64,
+        thr_diag: wp.float64,
+        vs: wp.float64,
         rx: int,
         ry: int,
         r2: float,
@@ -111,7 +149,7 @@ def _make_edge_mask_kernel(mode: str):
                 ci = i + di
                 cj = j + dj
                 inside = ci >= 0 and ci < h.shape[0] and cj >= 0 and cj < h.shape[1]
-                if inside and float(di * di + dj * dj) <= r2 and raw_edge(h, ci, cj, thr, thr_diag):
+                if inside and float(di * di + dj * dj) <= r2 and raw_edge(h, ci, cj, thr, thr_diag, vs):
                     hit = True
         out[i, j] = hit
 
@@ -142,9 +180,11 @@ def compute_edge_mask(
     cell_m: float,
     out_mask: wp.array,
     *,
-    mode: str = "xy",
+    mode: str = "x",
     threshold_m: float | None = None,
     radius_m: float = REFERENCE_EDGE_RADIUS_M,
+    vertical_step_m: float = 0.0,
+    trenches: bool = False,
 ) -> None:
     """Write the edge mask of a height grid into ``out_mask``.
 
@@ -155,17 +195,21 @@ def compute_edge_mask(
         mode: ``"x"`` (reference) or ``"xy"``.
         threshold_m: Jump threshold [m]; None = 1.5 * cell_m (reference).
         radius_m: Dilation radius [m] (reference 0.05).
+        vertical_step_m: Height quantum [m] of the grid (``TerrainMap.vertical_step_m``, reference 0.005): jumps
+            are compared in whole units of it; 0 compares metres.
+        trenches: x mode: also mark one-cell trenches (the reference does not).
     """
     check_heights_warp(heights_m)
     cell = check_cell(cell_m)
     mode = _check_mode(mode)
-    thr = _check_threshold(threshold_m, cell)
+    vs = _check_vertical_step(vertical_step_m)
+    thr, thr_diag = _thresholds(threshold_m, cell, vs)
     rx, ry, r2 = _footprint(mode, radius_m, cell)
     check_array(out_mask, "out_mask", wp.bool, heights_m.shape, heights_m.device)
     wp.launch(
-        _make_edge_mask_kernel(mode),
+        _make_edge_mask_kernel(mode, bool(trenches)),
         dim=heights_m.shape,
-        inputs=[heights_m, thr, thr * math.sqrt(2.0), rx, ry, r2],
+        inputs=[heights_m, thr, thr_diag, vs, rx, ry, r2],
         outputs=[out_mask],
         device=heights_m.device,
     )
@@ -211,28 +255,45 @@ def edge_mask_reference(
     heights_m: np.ndarray,
     cell_m: float,
     *,
-    mode: str = "xy",
+    mode: str = "x",
     threshold_m: float | None = None,
     radius_m: float = REFERENCE_EDGE_RADIUS_M,
+    vertical_step_m: float = 0.0,
+    trenches: bool = False,
 ) -> np.ndarray:
     """numpy reference of ``compute_edge_mask``: bool [nx, ny].
 
-    Loops over the (few) neighbour and dilation offsets; each step compares shifted float32 copies of the grid.
+    Loops over the (few) neighbour and dilation offsets; each step compares shifted copies of the grid (float64
+    height units when ``vertical_step_m > 0``, else the float32 metres widened to float64, as the kernel).
     """
     h = check_heights_numpy(heights_m)
     cell = check_cell(cell_m)
     mode = _check_mode(mode)
-    thr = _check_threshold(threshold_m, cell)
-    thresholds = {1: np.float32(thr), 2: np.float32(thr * math.sqrt(2.0))}  # by di^2 + dj^2 of the neighbour
+    vs = _check_vertical_step(vertical_step_m)
+    thr, thr_diag = _thresholds(threshold_m, cell, vs)
+    h = h.astype(np.float64)  # the kernel's float64 comparison of the float32 heights
+    if vs > 0:
+        h = np.floor(h / vs + 0.5)
+    thresholds = {1: thr, 2: thr_diag}  # by di^2 + dj^2 of the neighbour
     rx, ry, r2 = _footprint(mode, radius_m, cell)
     nx, ny = h.shape
-    raw = np.zeros((nx, ny), dtype=bool)
-    for di, dj in _NEIGHBOURS[mode]:
-        # raw[i, j] |= h[i + di, j + dj] - h[i, j] > thr, over the cells whose neighbour exists.
+
+    def rises(di: int, dj: int) -> np.ndarray:
+        """[nx, ny]: the neighbour (i + di, j + dj) exists and rises above (i, j) by more than the threshold."""
+        out = np.zeros((nx, ny), dtype=bool)
         i0, i1 = max(0, -di), nx - max(0, di)
         j0, j1 = max(0, -dj), ny - max(0, dj)
-        rise = h[i0 + di : i1 + di, j0 + dj : j1 + dj] - h[i0:i1, j0:j1]
-        raw[i0:i1, j0:j1] |= rise > thresholds[di * di + dj * dj]
+        out[i0:i1, j0:j1] = h[i0 + di : i1 + di, j0 + dj : j1 + dj] - h[i0:i1, j0:j1] > thresholds[di * di + dj * dj]
+        return out
+
+    nxt, prv = rises(1, 0), rises(-1, 0)
+    if mode == "x" and not trenches:
+        raw = nxt != prv  # the reference's move_x != 0: +1 for a rising next cell, -1 for a rising previous one
+    else:
+        raw = nxt | prv
+    if mode == "xy":
+        for di, dj in _NEIGHBOURS["xy"][2:]:
+            raw |= rises(di, dj)
     mask = np.zeros((nx, ny), dtype=bool)
     for di in range(-rx, rx + 1):
         for dj in range(-ry, ry + 1):

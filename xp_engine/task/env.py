@@ -88,7 +88,8 @@ class ParkourEnv(VecEnv):
         wdev = self.sim.device
         self._heights = upload_heights(tm.heights_m, device=wdev)
         self._edge_mask = wp.zeros(tm.heights_m.shape, dtype=wp.bool, device=wdev)
-        compute_edge_mask(self._heights, tm.cell_m, self._edge_mask, mode=cfg.edge_mode)
+        compute_edge_mask(self._heights, tm.cell_m, self._edge_mask, mode=cfg.edge_mode,
+                          vertical_step_m=tm.vertical_step_m, trenches=cfg.edge_trenches)
         self._on_edge = wp.zeros((n, 4), dtype=wp.bool, device=wdev)
         self.feet_on_edge = wp.to_torch(self._on_edge)
         self.scan_grid = ScandotGrid()

@@ -20,8 +20,11 @@ class EnvCfg:
     task: TaskCfg = field(default_factory=TaskCfg)
     sim: SimCfg = field(default_factory=SimCfg)
     terrain: TerrainCfg = field(default_factory=default_terrain_cfg)
-    edge_mode: str = "xy"
-    """Clearance edge mask: "x" (reference, jumps along x only) or "xy" (all sides and diagonals)."""
+    edge_mode: str = "x"
+    """Clearance edge mask: "x" (the reference: jumps along x only, decided in the terrain's height units) or
+    "xy" (an option: all sides and diagonals; ``kernels/edges.py``)."""
+    edge_trenches: bool = False
+    """Edge mode "x": also mark one-cell trenches, which the reference's rule misses (an option)."""
     reset_joint_offset_rad: tuple[float, float] = (0.0, 0.9)
     """Reset joint angles = default + U(lo, hi) per joint (the reference's positive-only offset), then clipped to
     the joint limits."""

@@ -61,6 +61,7 @@ def generate_terrain(cfg: TerrainCfg | None = None) -> TerrainMap:
         goals_xyz_m=goals,
         type_ids=type_ids,
         difficulty=difficulty,
+        vertical_step_m=cfg.vertical_step_m,
     )
     goals[..., 2] = terrain_map.height_at(goals[..., :2])  # the map's own nearest-cell rule, on the stored goals
     return terrain_map

@@ -43,6 +43,8 @@ class TerrainMap:
         goals_xyz_m: World waypoints of each sub-terrain [m], shape [rows, cols, num_goals, 3].
         type_ids: ``TerrainType`` of each sub-terrain, shape [rows, cols], int32.
         difficulty: Difficulty in [0, 1] of each sub-terrain, shape [rows, cols], float32.
+        vertical_step_m: Height quantum [m] the heights are multiples of (``TerrainCfg.vertical_step_m``, the
+            reference's vertical_scale 0.005); 0 = unquantized. The edge mask compares jumps in these units.
     """
 
     heights_m: np.ndarray
@@ -54,6 +56,7 @@ class TerrainMap:
     goals_xyz_m: np.ndarray
     type_ids: np.ndarray
     difficulty: np.ndarray
+    vertical_step_m: float = 0.0
 
     def __post_init__(self) -> None:
         h = self.heights_m

@@ -1,6 +1,6 @@
 """PNG preview of a generated map: heights as an image, edge cells, spawn points and waypoints drawn on it.
 
-    python -m xp_engine.terrain.preview --out terrain.png [--seed S] [--small | --preset camera] [--mode xy]
+    python -m xp_engine.terrain.preview --out terrain.png [--seed S] [--small | --preset camera] [--mode x]
 
 matplotlib and warp are imported inside the functions, so importing ``xp_engine.terrain`` stays light.
 """
@@ -17,7 +17,7 @@ from xp_engine.terrain.generate import generate_terrain
 from xp_engine.terrain.map import TerrainMap, TerrainType
 
 
-def edge_mask_of(terrain_map: TerrainMap, mode: str = "xy", device: str = "cpu") -> np.ndarray:
+def edge_mask_of(terrain_map: TerrainMap, mode: str = "x", device: str = "cpu") -> np.ndarray:
     """Edge mask [nx, ny] of ``terrain_map`` computed with the Warp kernel on ``device``."""
     import warp as wp
 
@@ -26,7 +26,7 @@ def edge_mask_of(terrain_map: TerrainMap, mode: str = "xy", device: str = "cpu")
 
     heights = upload_heights(terrain_map.heights_m, device=device)
     mask = wp.empty(heights.shape, dtype=wp.bool, device=device)
-    compute_edge_mask(heights, terrain_map.cell_m, mask, mode=mode)
+    compute_edge_mask(heights, terrain_map.cell_m, mask, mode=mode, vertical_step_m=terrain_map.vertical_step_m)
     return mask.numpy()
 
 
@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--preset", choices=sorted(PRESETS), default="default")
     parser.add_argument("--small", action="store_true", help="shorthand for --preset small")
-    parser.add_argument("--mode", choices=("x", "xy"), default="xy", help="edge mask mode")
+    parser.add_argument("--mode", choices=("x", "xy"), default="x", help="edge mask mode")
     parser.add_argument("--dpi", type=int, default=150)
     args = parser.parse_args(argv)
     cfg = dataclasses.replace(PRESETS["small" if args.small else args.preset](), seed=args.seed)
