@@ -72,3 +72,69 @@ def test_task_sources_have_no_host_syncs():
         if pattern.search(line)
     ]
     assert not offenders, offenders
+
+
+def _euler_of(quats_xyzw):
+    """Roll and pitch as the env computes them (the base-state kernel's numpy reference) for quaternions [K, 4]."""
+    import numpy as np
+
+    from xp_engine.kernels.base_state import PITCH, ROLL, base_state_reference
+
+    q = np.zeros((len(quats_xyzw), 19), dtype=np.float32)
+    q[:, 3:7] = quats_xyzw
+    b = base_state_reference(q, np.zeros((len(quats_xyzw), 18), dtype=np.float32))
+    return torch.tensor(b[:, ROLL], dtype=torch.float32), torch.tensor(b[:, PITCH], dtype=torch.float32)
+
+
+def _quat(axis, angle):
+    import math
+
+    s = math.sin(angle / 2)
+    return [axis[0] * s, axis[1] * s, axis[2] * s, math.cos(angle / 2)]
+
+
+def _qmul(a, b):
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return [aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz]
+
+
+def test_handstand_pose_terminates_only_in_the_normal_preset():
+    import math
+
+    from xp_engine.task.config import handstand, parkour_teacher
+
+    nose_down = _quat((0, 1, 0), math.pi / 2)  # forward axis straight down: the stylized reward's target c = -z
+    poses = [
+        nose_down,
+        _quat((0, 1, 0), math.pi / 2 - 0.05),  # just short of vertical
+        _qmul(_quat((1, 0, 0), 0.1), nose_down),  # vertical, leaning 0.1 rad sideways (world x)
+        _qmul(_quat((0, 1, 0), 0.3), nose_down),  # 0.3 rad over, towards the back
+        _qmul(_quat((0, 0, 1), 1.0), nose_down),  # vertical, facing another way
+    ]
+    falls = [
+        _quat((1, 0, 0), 1.6),  # on its side
+        _quat((1, 0, 0), math.pi),  # on its back
+        _qmul(_quat((0, 1, 0), 0.8), nose_down),  # 0.8 rad past vertical: going over onto the back
+        _qmul(_quat((1, 0, 0), 1.55), nose_down),  # vertical but fallen sideways
+    ]
+    roll, pitch = _euler_of(poses + falls)
+    n = len(roll)
+    z = torch.full((n,), 0.3)
+    length = torch.full((n,), 10)
+    last = torch.zeros(n, dtype=torch.bool)
+    expect_falls = [False] * len(poses) + [True] * len(falls)
+    for cfg, expected in ((handstand(), expect_falls), (parkour_teacher(), [True] * len(poses) + [True] * len(falls))):
+        reset, time_out = check_termination(roll, pitch, z, length, last, max_episode_steps=cfg.max_episode_steps,
+                                             max_roll_rad=cfg.termination_roll_rad,
+                                             max_pitch_rad=cfg.termination_pitch_rad, fall_height_m=cfg.fall_height_m)
+        assert reset.tolist() == expected, (cfg.handstand, reset.tolist())
+        assert not time_out.any()
+    # upright poses: the axes test of the handstand preset agrees with the reference's Euler test
+    roll, pitch = _euler_of([_quat((1, 0, 0), 0.3), _quat((0, 1, 0), -0.4), _quat((1, 0, 0), 1.52)])
+    hs = handstand()
+    reset, _ = check_termination(roll, pitch, torch.full((3,), 0.3), torch.full((3,), 10), torch.zeros(3, dtype=torch.bool),
+                                 max_episode_steps=1000, max_roll_rad=hs.termination_roll_rad,
+                                 max_pitch_rad=hs.termination_pitch_rad)
+    assert reset.tolist() == [False, False, True]

@@ -1,8 +1,8 @@
 """Task configuration: reward scales and every task number (commands, goals, heading, terminations, curriculum,
 domain randomization, delay, observation sizes), as frozen dataclasses with presets as functions.
 
-Reference values are from chengxuxin/extreme-parkour (A1 parkour config); see
-``shared/reference/extreme_parkour.md`` sections 1 and 3 to 6. Variants are made with ``dataclasses.replace``.
+Reference values are from extreme-parkour's A1 parkour config (https://github.com/chengxuxin/extreme-parkour:
+``legged_gym/envs/a1/a1_parkour_config.py``, ``legged_robot_config.py``, ``legged_robot.py``). Variants are made with ``dataclasses.replace``.
 """
 
 from __future__ import annotations
@@ -155,7 +155,8 @@ class TaskCfg:
     termination_roll_rad: float = 1.5
     """Terminate when |roll| exceeds this [rad]."""
     termination_pitch_rad: float = 1.5
-    """Terminate when |pitch| exceeds this [rad]."""
+    """Terminate when |pitch| exceeds this [rad]; a limit of pi/2 or more is measured on the trunk's axes (side tilt
+    against ``termination_roll_rad``, sagittal angle against this; ``terminations.py``)."""
     fall_height_m: float = -0.25
     """Terminate when the base world z drops below this [m] (ground at 0, pits below)."""
 
@@ -334,9 +335,19 @@ def parkour_teacher() -> TaskCfg:
     return TaskCfg()
 
 
+HANDSTAND_MAX_PITCH_RAD = 0.5 * math.pi + 0.5
+"""Handstand preset's tilt limit on the sagittal angle (``terminations.py``): the nose may go down to vertical (the
+pose the stylized reward asks for) and 0.5 rad beyond before the robot counts as fallen over onto its back."""
+
+
 def handstand() -> TaskCfg:
-    """Stylized handstand: the paper's W [0.5 <v_fwd, c> + 0.5]^2 reward (scale 1.0) with c = -z, trained blind."""
-    return TaskCfg(handstand=True, blind=True, rewards=RewardScales(handstand=1.0))
+    """Stylized handstand: the paper's W [0.5 <v_fwd, c> + 0.5]^2 reward (scale 1.0) with c = -z, trained blind.
+
+    The reference's |pitch| > 1.5 rad termination would end an episode in the very pose the reward asks for (nose
+    down, pitch pi/2): the pitch limit is ``HANDSTAND_MAX_PITCH_RAD`` instead, measured on the trunk's axes (side
+    tilt > 1.5 rad and over-rotation onto the back still terminate)."""
+    return TaskCfg(handstand=True, blind=True, rewards=RewardScales(handstand=1.0),
+                   termination_pitch_rad=HANDSTAND_MAX_PITCH_RAD)
 
 
 def no_inner() -> TaskCfg:
