@@ -107,12 +107,12 @@ def _variant(text: str) -> tuple[str, int, float]:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--device", default="cpu")
-    p.add_argument("--envs", type=int, default=2)
+    p.add_argument("--num-envs", type=int, default=2)
     p.add_argument("--cell", type=float, default=0.05)
     p.add_argument("--paths", nargs="+", default=["mujoco", "newton"])
     p.add_argument("--out", default=None)
     a = p.parse_args()
-    recs = [run(path, kind, a.envs, a.device, a.cell) for path in a.paths for kind in ("box", "step")]
+    recs = [run(path, kind, a.num_envs, a.device, a.cell) for path in a.paths for kind in ("box", "step")]
     write_json(recs, device_info(a.device), a.out)
 
 

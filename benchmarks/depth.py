@@ -1,6 +1,6 @@
 """Depth-camera throughput: Warp DDA raycaster (terrain-only and with self hits) vs a naive torch ray march.
 
-    python benchmarks/depth.py --device cuda:0 --envs 1024 4096 8192 --out depth.json [--mesh]
+    python benchmarks/depth.py --device cuda:0 --num-envs 1024 4096 8192 --out depth.json [--mesh]
 
 For each env count, A1s stand on random sub-terrains of the map (default: the full default training map of
 ``generate_terrain``, 3800 x 3400 cells), heading forward, a quarter of them with a front leg raised into view.
@@ -246,7 +246,7 @@ def main(argv: list[str] | None = None) -> None:
     """CLI entry point."""
     parser = argparse.ArgumentParser(description="Depth camera throughput (Warp DDA vs torch ray march)")
     parser.add_argument("--device", default="cuda:0" if wp.is_cuda_available() else "cpu")
-    parser.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 8192])
+    parser.add_argument("--num-envs", type=int, nargs="+", default=[1024, 4096, 8192])
     parser.add_argument("--terrain", default="default", help="xp_engine.terrain.config.PRESETS key")
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--repeat", type=int, default=50)
@@ -269,7 +269,7 @@ def main(argv: list[str] | None = None) -> None:
 
     results: list = []
     checks: list = []
-    for n in args.envs:
+    for n in args.num_envs:
         bench_envs(n, terrain, args, device, results, checks)
 
     report = {

@@ -1,6 +1,6 @@
 """Full env step (physics + kernels + observations + rewards + resets) vs the raw physics step, same model, same run.
 
-    python benchmarks/env_step.py --device cuda:0 --envs 4096 8192 --out env_step.json
+    python benchmarks/env_step.py --device cuda:0 --num-envs 4096 8192 --out env_step.json
 
 The raw figure steps ``env.sim`` alone (the captured physics graph plus writing the joint targets, with fallen robots
 put back on their reset pose by ``FallReset``, as the env resets them); the env figure calls ``env.step(actions)``
@@ -64,7 +64,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--device", default=None)
     p.add_argument("--task", default="parkour_teacher")
-    p.add_argument("--envs", type=int, nargs="+", default=[4096, 8192])
+    p.add_argument("--num-envs", type=int, nargs="+", default=[4096, 8192])
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--warmup", type=int, default=20)
     p.add_argument("--action-std", type=float, default=0.5)
@@ -77,7 +77,7 @@ def main() -> None:
     from xp_engine.sim.physics import resolve_device
 
     args.device = resolve_device(args.device)
-    cases = [(lambda n=n: run_case(args, n, True)) for n in args.envs]
+    cases = [(lambda n=n: run_case(args, n, True)) for n in args.num_envs]
     cases += [(lambda n=n: run_case(args, n, False)) for n in args.eager_envs or ()]
     run_cases(cases, device_info(args.device), args.out)
 

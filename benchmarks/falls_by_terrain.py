@@ -4,7 +4,7 @@ Robots spawn along random courses (as in ``physics.py``), trot in place with the
 a robot counts as fallen from the first step its trunk is less than 0.15 m above the terrain cell under it or
 tilted more than 60 degrees. Two contact paths that model the same physics give about the same counts.
 
-    python benchmarks/falls_by_terrain.py --device cpu --envs 256 --paths newton probes --colliders all feet
+    python benchmarks/falls_by_terrain.py --device cpu --num-envs 256 --paths newton probes --colliders all feet
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def run_case(args, path: str, colliders: str) -> dict:
     from xp_engine.terrain.map import TerrainType
 
     terrain = generate_terrain(default_terrain_cfg())
-    n = args.envs
+    n = args.num_envs
     spawn = spawn_on_map(terrain, n, np.random.default_rng(args.seed))
     core = PhysicsCore(SimCfg(num_envs=n, device=args.device, contact_path=path, terrain_colliders=colliders),
                        terrain=terrain, spawn_xyz_m=spawn)
@@ -60,7 +60,7 @@ def run_case(args, path: str, colliders: str) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--device", default=None)
-    p.add_argument("--envs", type=int, default=256)
+    p.add_argument("--num-envs", type=int, default=256)
     p.add_argument("--steps", type=int, default=50)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--paths", nargs="+", default=["newton", "probes"], choices=["mujoco", "newton", "probes"])

@@ -1,16 +1,33 @@
 #!/usr/bin/env bash
-# GPU-machine driver: activates the staged packages and runs the named stages, logs and JSON into $OUT.
-#   bash benchmarks/gpu_run.sh cold physics env tests kernels depth train
+# GPU benchmark driver: runs the named stages on any CUDA machine where xp_engine is installed, and writes each
+# stage's JSON and log into $OUT (it runs from the repository root, wherever it is called from):
+#
+#   pip install -e ".[dev]"                       # or any environment where `python3 -c "import xp_engine"` works
+#   OUT=/tmp/xp_out bash benchmarks/gpu_run.sh physics env kernels depth tests train
+#   bash benchmarks/gpu_run.sh parkour_probes:240 envp:100     # stage:limit, a time limit in seconds (default 600)
+#
+# Set up the Python environment before calling it; the script activates nothing. Optional variables:
+#   PY=python3                           the interpreter to run the stages with
+#   OUT=/tmp/xp_out                      where JSON and logs go
+#   XP_ENGINE_WARP_CACHE_TARBALL=FILE    a prebuilt Warp kernel cache (.tar.xz, tools/prebuild_cuda_cache.py or
+#                                        the `cachepack` stage) to extract into $WARP_CACHE_PATH first; CUBIN
+#                                        loading is then forced (XP_ENGINE_WARP_CUDA_OUTPUT=cubin)
+#   TRAIN_ITERS, TRAIN_ARGS, KNOBS, VARIANT_TERRAIN   stage options, see the stages below
+# `python benchmarks/summarize.py $OUT/*.json` prints the physics and env tables; benchmarks/RESULTS.md has the
+# figures measured with these stages.
 set -o pipefail
-source .devw/rest/activate.sh || exit 1
 export PYTHONUNBUFFERED=1 XP_ENGINE_BUILD_LOG=${XP_ENGINE_BUILD_LOG:-1}
-PY=${PY:-python3}  # the interpreter activate.sh installed into
-OUT=${OUT:-/tmp/xp_out}; mkdir -p "$OUT"
-if [ -f .devw/cuda_cache.tar.xz ] && [ -z "${NO_PREBUILT:-}" ]; then  # tools/prebuild_cuda_cache.py
+PY=${PY:-python3}
+OUT=${OUT:-/tmp/xp_out}; mkdir -p "$OUT" && OUT=$(cd "$OUT" && pwd) || exit 1
+if [ -n "${XP_ENGINE_WARP_CACHE_TARBALL:-}" ]; then
   export WARP_CACHE_PATH=${WARP_CACHE_PATH:-$HOME/.cache/warp}; mkdir -p "$WARP_CACHE_PATH"
-  tar -xJf .devw/cuda_cache.tar.xz -C "$WARP_CACHE_PATH" && export XP_ENGINE_WARP_CUDA_OUTPUT=cubin
-  echo "prebuilt CUDA kernel cache extracted into $WARP_CACHE_PATH"
+  tar -xJf "$XP_ENGINE_WARP_CACHE_TARBALL" -C "$WARP_CACHE_PATH" || exit 1
+  export XP_ENGINE_WARP_CUDA_OUTPUT=cubin
+  echo "prebuilt Warp kernel cache $XP_ENGINE_WARP_CACHE_TARBALL extracted into $WARP_CACHE_PATH"
 fi
+cd "$(dirname "$0")/.." || exit 1  # the stages name repository paths
+$PY -c "import warp, newton, torch, xp_engine; print('warp', warp.__version__, 'newton', newton.__version__, \
+'torch', torch.__version__, 'cuda', torch.cuda.is_available())" || { echo "xp_engine is not importable with $PY"; exit 1; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 # each stage may carry a time limit in seconds: physics:120
 for spec in "$@"; do
@@ -18,33 +35,33 @@ for spec in "$@"; do
   echo "=== $stage (limit ${limit}s) $(date -u +%H:%M:%S)"
   T="timeout -k 5 $limit"
   case "$stage" in
-    cold) $T $PY benchmarks/cold_start.py --envs 4096 --out "$OUT/cold_start.json" 2>&1 | grep -v "Warning\|CollisionPipeline(" ;;
-    warm) $T $PY benchmarks/cold_start.py --envs 4096 --out "$OUT/warm_start.json" 2>&1 | tail -3 ;;
-    physics) $T $PY benchmarks/physics.py --envs 1024 4096 8192 --terrain flat parkour --out "$OUT/physics.json" 2>&1 | grep -v "^Module" | tail -12 ;;
-    physics4k) $T $PY benchmarks/physics.py --envs 4096 --terrain flat parkour --out "$OUT/physics_4096.json" 2>&1 | grep '^{\|^\[' ;;
-    parkour4k) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --out "$OUT/physics_parkour_4096.json" 2>&1 | grep '^{\|^\[' ;;
+    cold) $T $PY benchmarks/cold_start.py --num-envs 4096 --out "$OUT/cold_start.json" 2>&1 | grep -v "Warning\|CollisionPipeline(" ;;
+    warm) $T $PY benchmarks/cold_start.py --num-envs 4096 --out "$OUT/warm_start.json" 2>&1 | tail -3 ;;
+    physics) $T $PY benchmarks/physics.py --num-envs 1024 4096 8192 --terrain flat parkour --out "$OUT/physics.json" 2>&1 | grep -v "^Module" | tail -12 ;;
+    physics4k) $T $PY benchmarks/physics.py --num-envs 4096 --terrain flat parkour --out "$OUT/physics_4096.json" 2>&1 | grep '^{\|^\[' ;;
+    parkour4k) $T $PY benchmarks/physics.py --num-envs 4096 --terrain parkour --out "$OUT/physics_parkour_4096.json" 2>&1 | grep '^{\|^\[' ;;
     parkour_knobs)  # one contact knob at a time, 4096 envs on the parkour map, fallen robots reset (limit per variant)
       for v in "" "--contact-path probes" "--contact-path probes --sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01" \
                "--contact-path mujoco" "--colliders feet_trunk" "--sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01" \
                "--collision-arg reduce_contacts=false" "--collision-arg max_triangle_pairs=1000000" "--sim-arg cylinders_as_capsules=false"; do
         [ -n "${KNOBS:-}" ] && [ "$((k=${k:-0}+1))" -gt "$KNOBS" ] && break  # KNOBS=3: the first three only
-        $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_parkour_knobs.jsonl" ;;
-    parkour_probes) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --contact-path probes --out "$OUT/physics_parkour_probes.json" 2>&1 | grep '^{' ;;
-    parkour_newton) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --contact-path newton --out "$OUT/physics_parkour_newton.json" 2>&1 | grep '^{' ;;
-    probes_every2) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour --steps 100 --contact-path probes --sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01 --out "$OUT/physics_probes_every2.json" 2>&1 | grep '^{' ;;
-    probes_sizes) $T $PY benchmarks/physics.py --envs 1024 8192 --terrain parkour --contact-path probes --out "$OUT/physics_probes_1024_8192.json" 2>&1 | grep '^{' ;;
-    falls) $T $PY benchmarks/falls_by_terrain.py --envs 4096 --paths newton probes --out "$OUT/falls_by_terrain.json" 2>&1 | grep '^{' ;;
+        $T $PY benchmarks/physics.py --num-envs 4096 --terrain parkour --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_parkour_knobs.jsonl" ;;
+    parkour_probes) $T $PY benchmarks/physics.py --num-envs 4096 --terrain parkour --steps 100 --contact-path probes --out "$OUT/physics_parkour_probes.json" 2>&1 | grep '^{' ;;
+    parkour_newton) $T $PY benchmarks/physics.py --num-envs 4096 --terrain parkour --steps 100 --contact-path newton --out "$OUT/physics_parkour_newton.json" 2>&1 | grep '^{' ;;
+    probes_every2) $T $PY benchmarks/physics.py --num-envs 4096 --terrain parkour --steps 100 --contact-path probes --sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01 --out "$OUT/physics_probes_every2.json" 2>&1 | grep '^{' ;;
+    probes_sizes) $T $PY benchmarks/physics.py --num-envs 1024 8192 --terrain parkour --contact-path probes --out "$OUT/physics_probes_1024_8192.json" 2>&1 | grep '^{' ;;
+    falls) $T $PY benchmarks/falls_by_terrain.py --num-envs 4096 --paths newton probes --out "$OUT/falls_by_terrain.json" 2>&1 | grep '^{' ;;
     cachepack)  # the Warp kernel cache this machine compiled, to carry to the next fresh machine
       $T tar -C "${WARP_CACHE_PATH:-$HOME/.cache/warp}" -cf - . | xz -T0 -3 > "$OUT/warp_cache_gpu.tar.xz"; ls -la "$OUT/warp_cache_gpu.tar.xz" ;;
-    physics_more) $T $PY benchmarks/physics.py --envs 1024 8192 --terrain flat parkour --out "$OUT/physics_1024_8192.json" 2>&1 | grep '^{' ;;
-    mujoco) $T $PY benchmarks/physics.py --envs 4096 --terrain parkour flat --contact-path mujoco --out "$OUT/physics_mujoco.json" 2>&1 | grep '^{' ;;
+    physics_more) $T $PY benchmarks/physics.py --num-envs 1024 8192 --terrain flat parkour --out "$OUT/physics_1024_8192.json" 2>&1 | grep '^{' ;;
+    mujoco) $T $PY benchmarks/physics.py --num-envs 4096 --terrain parkour flat --contact-path mujoco --out "$OUT/physics_mujoco.json" 2>&1 | grep '^{' ;;
     variants)
       for v in "--contact-path mujoco" "--colliders feet_trunk" "--pd-mode drive"; do
-        $T $PY benchmarks/physics.py --envs 4096 --terrain ${VARIANT_TERRAIN:-parkour flat} --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_variants.jsonl" ;;
-    env8k) $T $PY benchmarks/env_step.py --envs 8192 --eager-envs --out "$OUT/env_step_8192.json" 2>&1 | grep '^{' ;;
-    envg) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs --contact-path newton --out "$OUT/env_step_graph.json" 2>&1 | grep '^{' ;;
-    envp) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs --contact-path probes --out "$OUT/env_step_probes.json" 2>&1 | grep '^{' ;;
-    env) $T $PY benchmarks/env_step.py --envs 4096 --eager-envs 4096 --out "$OUT/env_step.json" 2>&1 | grep '^{\|^\[' ;;
+        $T $PY benchmarks/physics.py --num-envs 4096 --terrain ${VARIANT_TERRAIN:-parkour flat} --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_variants.jsonl" ;;
+    env8k) $T $PY benchmarks/env_step.py --num-envs 8192 --eager-envs --out "$OUT/env_step_8192.json" 2>&1 | grep '^{' ;;
+    envg) $T $PY benchmarks/env_step.py --num-envs 4096 --eager-envs --contact-path newton --out "$OUT/env_step_graph.json" 2>&1 | grep '^{' ;;
+    envp) $T $PY benchmarks/env_step.py --num-envs 4096 --eager-envs --contact-path probes --out "$OUT/env_step_probes.json" 2>&1 | grep '^{' ;;
+    env) $T $PY benchmarks/env_step.py --num-envs 4096 --eager-envs 4096 --out "$OUT/env_step.json" 2>&1 | grep '^{\|^\[' ;;
     tests) $T $PY -m pytest -q tests -k "cuda" -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests_cuda.txt" ;;
     tests_new) $T $PY -m pytest -q tests -k "cuda and (graph_step_matches or no_sync or hfield or probe or box_top or sharp_step)" -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests_cuda_new.txt" ;;
     alltests) $T $PY -m pytest -q tests -p no:cacheprovider 2>&1 | tail -30 | tee "$OUT/tests_all.txt" ;;

@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--device", default=None, help="warp device: cpu or cuda:0 (default: cuda:0 if present)")
     parser.add_argument("--out", default="results.json")
-    parser.add_argument("--envs", default="4096,16384", help="comma-separated env counts for scandots")
+    parser.add_argument("--num-envs", type=int, nargs="+", default=[4096, 16384], help="env counts for scandots")
     parser.add_argument("--reps", type=int, default=None, help="timed repetitions (default 2000 cuda, 5 cpu)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
@@ -177,7 +177,7 @@ def main(argv: list[str] | None = None) -> dict:
     points_t[:, :2] = torch.from_numpy(grid.points_b()).to(tdev, torch.float32)
     rng = np.random.default_rng(args.seed)
 
-    for num_envs in [int(n) for n in args.envs.split(",")]:
+    for num_envs in args.num_envs:
         pose_np = random_poses(terrain, num_envs, rng)
         pose = wp.array(pose_np, dtype=wp.transform, device=device)
         out = wp.zeros((num_envs, grid.num_points), dtype=wp.float32, device=device)

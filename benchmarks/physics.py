@@ -7,7 +7,7 @@ trunk < 0.15 m above the ground, tilted > 60 degrees, or not finite; ``--no-rese
 heap of fallen robots instead). Workload check: the fraction of robots standing at the end, and the resets per env
 per simulated second.
 
-    python benchmarks/physics.py --device cuda:0 --envs 1024 4096 8192 --terrain flat parkour --out physics.json
+    python benchmarks/physics.py --device cuda:0 --num-envs 1024 4096 8192 --terrain flat parkour --out physics.json
 """
 
 from __future__ import annotations
@@ -98,7 +98,6 @@ def run_case(args, n: int, terrain_kind: str) -> dict:
         rec["triangle_pairs_per_env"] = int(narrow.triangle_pairs_count.numpy()[0]) / n  # heightfield, last substep
     if rec["standing_fraction"] < 0.5:
         rec["warning"] = "workload check failed: fewer than half the robots are standing"
-    del core
     return rec
 
 
@@ -119,7 +118,7 @@ def main() -> None:
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--device", default=None)
-    p.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 8192])
+    p.add_argument("--num-envs", type=int, nargs="+", default=[1024, 4096, 8192])
     p.add_argument("--terrain", nargs="+", default=["flat", "parkour"], choices=["flat", "parkour"])
     p.add_argument("--actions", default="trot", choices=["trot", "random"])
     p.add_argument("--pd-mode", default="torque", choices=["torque", "drive"])
@@ -149,7 +148,7 @@ def main() -> None:
             p.error(f"--sim-arg {key}: not a SimCfg field (fields: {', '.join(sorted(fields))})")
 
     args.device = resolve_device(args.device)
-    cases = [(lambda n=n, t=t: run_case(args, n, t)) for t in args.terrain for n in args.envs]
+    cases = [(lambda n=n, t=t: run_case(args, n, t)) for t in args.terrain for n in args.num_envs]
     run_cases(cases, device_info(args.device), args.out)
 
 

@@ -188,11 +188,11 @@ def test_out_path_errors(tiny_map, tmp_path):
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["--rollout", "--envs", "0"], "--envs must be >= 1"),
+    (["--rollout", "--num-envs", "0"], "--num-envs must be >= 1"),
     (["--rollout", "--seconds", "0"], "seconds must be a finite number > 0"),
     (["--rollout", "--actions", "fly"], "invalid choice: 'fly'"),
     (["--rollout", "--actions", "zero", "--checkpoint", "x.pt"], "--checkpoint is only used with --actions checkpoint"),
-    (["--terrain", "--envs", "4"], "--envs only apply with --rollout"),
+    (["--terrain", "--num-envs", "4"], "--num-envs only apply with --rollout"),
 ])
 def test_cli_bad_input(tmp_path, capsys, argv, match):
     with pytest.raises(SystemExit) as exc:

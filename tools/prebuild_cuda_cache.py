@@ -2,14 +2,15 @@
 GPU paths load, for one GPU architecture, into a Warp kernel cache folder that a GPU machine then uses as its
 ``WARP_CACHE_PATH`` (cold start without the NVRTC compile of each module).
 
-    python tools/prebuild_cuda_cache.py --out .devw/cuda_cache --arch 90      # H100 / H200
-    tar -cJf .devw/cuda_cache.tar.xz -C .devw/cuda_cache .                    # ~5 MiB of CUBIN
+    python tools/prebuild_cuda_cache.py --out /tmp/cuda_cache --arch 90       # sm_90: H100 / H200
+    tar -cJf cuda_cache.tar.xz -C /tmp/cuda_cache .                           # ~5 MiB of CUBIN
 
 On the GPU machine: extract it into ``$WARP_CACHE_PATH`` and set ``XP_ENGINE_WARP_CUDA_OUTPUT=cubin`` (Warp
 otherwise prefers PTX for sm_75 when the driver is newer than its bundled NVRTC, and would not look for these
-files); ``benchmarks/gpu_run.sh`` does both when ``.devw/cuda_cache.tar.xz`` is carried. On 2 CPU cores the
-prebuild takes tens of minutes (run it in the background). Not yet measured on a GPU: whether every
-cached module is found there.
+files); ``XP_ENGINE_WARP_CACHE_TARBALL=cuda_cache.tar.xz bash benchmarks/gpu_run.sh ...`` does both. On 2 CPU
+cores the prebuild takes tens of minutes (run it in the background). Measured on an H100 (benchmarks/RESULTS.md,
+cold start): the CUDA-only specializations of Newton and mujoco_warp miss this cache, so most of the cold start is
+still compilation; the ``cachepack`` stage of ``benchmarks/gpu_run.sh`` packs a cache compiled on the GPU instead.
 
 The modules are found by running the CPU paths once with the GPU configuration (the full parkour map, the
 default contact path, the depth camera, the terrain kernels), so closure-generated kernels (Newton, mujoco_warp)
@@ -98,7 +99,7 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", required=True, help="kernel cache folder to fill (becomes WARP_CACHE_PATH on the GPU)")
     p.add_argument("--arch", type=int, nargs="+", default=[90], help="CUDA SM architectures (90 = H100/H200)")
-    p.add_argument("--envs", type=int, default=4)
+    p.add_argument("--num-envs", type=int, default=4)
     p.add_argument("--ptx", action="store_true", help="also write PTX (sm_75, Warp's PTX target) for new drivers")
     args = p.parse_args()
     os.environ["WARP_CACHE_PATH"] = os.path.abspath(args.out)
@@ -108,7 +109,7 @@ def main() -> int:
     wp.init()
     t0 = time.perf_counter()
     with recorded_launch_block_dims() as block_dims:
-        register_modules(args.envs)
+        register_modules(args.num_envs)
     from warp._src.context import user_modules
 
     modules = list(user_modules.values())

@@ -2,7 +2,7 @@
 
 Usage:
     python -m xp_engine.export_usd --terrain [--seed S] [--small] --out terrain.usda
-    python -m xp_engine.export_usd --rollout --envs 16 --seconds 10 [--actions zero|trot] [--small] --out run.usd
+    python -m xp_engine.export_usd --rollout --num-envs 16 --seconds 10 [--actions zero|trot] [--small] --out run.usd
     python -m xp_engine.play --checkpoint CKPT --usd run.usd              (a trained policy, in the parkour env)
 
 ``.usda`` is text, ``.usdc`` / ``.usd`` binary crate (use it for the full default map: 3800 x 3400 cells,
@@ -33,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--small", action="store_true",
                         help="the tiny 2 x 6 map (small_terrain_cfg) instead of the 10 x 40 default")
     parser.add_argument("--color-by", choices=("height", "type"), default="height", help="terrain colouring")
-    parser.add_argument("--envs", type=int, default=None, help=f"robots in the rollout (default {DEFAULT_ENVS})")
+    parser.add_argument("--num-envs", type=int, default=None, help=f"robots in the rollout (default {DEFAULT_ENVS})")
     parser.add_argument("--seconds", type=float, default=None,
                         help=f"simulated time [s] (default {DEFAULT_SECONDS}); one time code per 20 ms policy step")
     parser.add_argument("--actions", choices=sorted(ACTION_SOURCES), default=None,
@@ -54,21 +54,22 @@ def main(argv: list[str] | None = None) -> None:
         if args.seed < 0:
             raise ValueError(f"--seed must be >= 0, got {args.seed}")
         if args.terrain:
-            given = [f for f, v in (("--envs", args.envs), ("--seconds", args.seconds), ("--actions", args.actions),
-                                    ("--checkpoint", args.checkpoint), ("--device", args.device)) if v is not None]
+            rollout_only = (("--num-envs", args.num_envs), ("--seconds", args.seconds), ("--actions", args.actions),
+                            ("--checkpoint", args.checkpoint), ("--device", args.device))
+            given = [f for f, v in rollout_only if v is not None]
             if given:
                 raise ValueError(f"{', '.join(given)} only apply with --rollout")
         else:
             actions = args.actions or ("checkpoint" if args.checkpoint else "zero")
             if args.checkpoint is not None and actions != "checkpoint":
                 raise ValueError(f"--checkpoint is only used with --actions checkpoint, not --actions {actions}")
-            envs = DEFAULT_ENVS if args.envs is None else args.envs
+            envs = DEFAULT_ENVS if args.num_envs is None else args.num_envs
             seconds = DEFAULT_SECONDS if args.seconds is None else args.seconds
             from xp_engine.sim.config import SimCfg
             from xp_engine.usd.rollout_usd import ACTION_SCALE, rollout_steps
 
             if envs < 1:
-                raise ValueError(f"--envs must be >= 1, got {envs}")
+                raise ValueError(f"--num-envs must be >= 1, got {envs}")
             from xp_engine.sim.physics import resolve_device
 
             resolve_device(args.device)
