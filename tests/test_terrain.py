@@ -328,3 +328,82 @@ def test_gap_spacing_uses_the_uncarved_gap_size():
         runs = _runs(np.all(h[:, 2:-2] < 0, axis=1))
         centres = np.array([(a + b) / 2 for a, b in runs])
         assert np.all((np.diff(centres) >= 16 + 5) & (np.diff(centres) < 30 + 5))
+
+
+# --- terrain input checked where it enters --------------------------------------------------------------------
+
+
+def _map_fields():
+    from xp_engine.terrain.map import flat_map
+
+    tm = flat_map(size_m=2.0, cell_m=0.1)
+    return {f.name: getattr(tm, f.name) for f in dataclasses.fields(tm)}
+
+
+def _with(field, edit):
+    fields = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in _map_fields().items()}
+    fields[field] = edit(fields[field])
+    return fields
+
+
+def _set(index, value):
+    def edit(a):
+        a = a.astype(np.float32) if a.dtype.kind == "f" else a
+        a[index] = value
+        return a
+    return edit
+
+
+BAD_MAPS = [
+    ("heights_m", _set((3, 3), np.nan)),
+    ("heights_m", _set((0, 5), np.inf)),
+    ("heights_m", lambda a: a.astype(np.int32)),
+    ("cell_m", lambda v: float("nan")),
+    ("cell_m", lambda v: float("inf")),
+    ("cell_m", lambda v: 0.0),
+    ("spawn_xyz_m", _set((0, 0, 1), np.nan)),
+    ("spawn_xyz_m", _set((0, 0, 2), -np.inf)),
+    ("goals_xyz_m", _set((0, 0, 3, 0), np.inf)),
+    ("goals_xyz_m", _set((0, 0, 7, 1), np.nan)),
+    ("type_ids", _set((0, 0), 17)),
+    ("type_ids", _set((0, 0), -1)),
+    ("type_ids", lambda a: a.astype(np.float32)),
+    ("difficulty", _set((0, 0), np.nan)),
+    ("origin_xy_m", lambda v: (float("nan"), 0.0)),
+    ("border_m", lambda v: float("inf")),
+    ("sub_size_m", lambda v: (float("inf"), 2.0)),
+    ("vertical_step_m", lambda v: float("nan")),
+    ("vertical_step_m", lambda v: 0.003),  # 0.1 m heights are not multiples of 3 mm
+]
+
+
+@pytest.mark.parametrize("field, edit", BAD_MAPS, ids=[f"{f}-{i}" for i, (f, _) in enumerate(BAD_MAPS)])
+def test_terrain_map_rejects_bad_input_naming_the_field(field, edit):
+    from xp_engine.terrain.map import TerrainMap
+
+    fields = _with(field, edit)
+    if field == "vertical_step_m" and edit(0) == 0.003:
+        fields["heights_m"] = np.full_like(fields["heights_m"], 0.1)
+    with pytest.raises(ValueError, match=field):
+        TerrainMap(**fields)
+
+
+def test_terrain_map_checked_again_where_the_physics_takes_it():
+    from xp_engine.sim.config import SimCfg
+    from xp_engine.sim.physics import PhysicsCore
+    from xp_engine.terrain.map import TerrainMap
+
+    tm = TerrainMap(**_map_fields())  # valid
+    tm.spawn_xyz_m[0, 0, 0] = np.nan  # edited in place after construction
+    with pytest.raises(ValueError, match="spawn_xyz_m"):
+        tm.validate()
+    with pytest.raises(ValueError, match="spawn_xyz_m"):
+        PhysicsCore(SimCfg(num_envs=1, device="cpu"), terrain=tm)
+
+
+def test_generated_maps_are_valid_and_quantized():
+    m = generate_terrain(small_terrain_cfg())
+    assert m.vertical_step_m == 0.005
+    m.validate()
+    units = m.heights_m.astype(np.float64) / m.vertical_step_m
+    assert np.abs(units - np.round(units)).max() < 1e-3

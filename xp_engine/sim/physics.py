@@ -153,6 +153,7 @@ class PhysicsCore:
         else:
             if not isinstance(terrain, TerrainMap):
                 raise ValueError(f"terrain must be a TerrainMap or None, got {type(terrain).__name__}")
+            terrain.validate()
             hf, xf = _terrain_heightfield(terrain)
             scene.add_shape_heightfield(xform=xf, heightfield=hf, cfg=newton.ModelBuilder.ShapeConfig(mu=cfg.friction),
                                         label="terrain")

@@ -59,22 +59,60 @@ class TerrainMap:
     vertical_step_m: float = 0.0
 
     def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Check every field (at construction, and again where the physics core takes the map, in case its arrays
+        were edited in place): NaN or infinite heights, cell size, spawn points, waypoints and unknown type ids
+        raise a ValueError naming the field."""
         h = self.heights_m
         if not isinstance(h, np.ndarray) or h.ndim != 2:
             raise ValueError(f"heights_m must be a 2-D numpy array [nx, ny], got {getattr(h, 'shape', type(h))}")
         if h.shape[0] < 2 or h.shape[1] < 2:
             raise ValueError(f"heights_m must be at least 2 x 2 cells, got {h.shape}")
-        if not np.all(np.isfinite(h)):
-            raise ValueError("heights_m contains NaN or infinite values; every cell needs a finite height [m]")
-        if not (self.cell_m > 0):
-            raise ValueError(f"cell_m must be > 0 [m], got {self.cell_m}")
-        rows, cols = self.type_ids.shape
-        if self.spawn_xyz_m.shape != (rows, cols, 3):
-            raise ValueError(f"spawn_xyz_m must have shape {(rows, cols, 3)}, got {self.spawn_xyz_m.shape}")
-        if self.goals_xyz_m.ndim != 4 or self.goals_xyz_m.shape[:2] != (rows, cols) or self.goals_xyz_m.shape[3] != 3:
-            raise ValueError(f"goals_xyz_m must have shape (rows, cols, num_goals, 3), got {self.goals_xyz_m.shape}")
-        if self.difficulty.shape != (rows, cols):
-            raise ValueError(f"difficulty must have shape {(rows, cols)}, got {self.difficulty.shape}")
+        if not np.issubdtype(h.dtype, np.floating):
+            raise ValueError(f"heights_m must be a float array [m], got dtype {h.dtype}")
+        _check_finite("heights_m", h, "every cell needs a finite height [m]")
+        _check_scalar("cell_m", self.cell_m, positive=True)
+        _check_scalar("border_m", self.border_m)
+        _check_scalar("vertical_step_m", self.vertical_step_m)
+        for name, n in (("origin_xy_m", 2), ("sub_size_m", 2)):
+            value = np.asarray(getattr(self, name), dtype=np.float64) if _numeric(getattr(self, name)) else None
+            if value is None or value.shape != (n,):
+                raise ValueError(f"{name} must be {n} numbers [m], got {getattr(self, name)!r}")
+            _check_finite(name, value, "it must be finite [m]")
+        if not np.all(np.asarray(self.sub_size_m, dtype=np.float64) > 0):
+            raise ValueError(f"sub_size_m must be > 0 [m] along x and y, got {self.sub_size_m}")
+        t = self.type_ids
+        if not isinstance(t, np.ndarray) or t.ndim != 2 or not np.issubdtype(t.dtype, np.integer):
+            raise ValueError(f"type_ids must be a 2-D integer numpy array [rows, cols] of TerrainType ids, got "
+                             f"{getattr(t, 'dtype', type(t))} {getattr(t, 'shape', '')}")
+        known = [int(k) for k in TerrainType]
+        unknown = sorted({int(v) for v in np.unique(t)} - set(known))
+        if unknown:
+            raise ValueError(f"type_ids has unknown terrain type id(s) {unknown}; known: "
+                             f"{ {k.name: int(k) for k in TerrainType} }")
+        rows, cols = t.shape
+        for name, shape in (("spawn_xyz_m", (rows, cols, 3)), ("difficulty", (rows, cols))):
+            value = getattr(self, name)
+            if not isinstance(value, np.ndarray) or value.shape != shape:
+                raise ValueError(f"{name} must be a numpy array of shape {shape}, got {getattr(value, 'shape', type(value))}")
+        g = self.goals_xyz_m
+        if not isinstance(g, np.ndarray) or g.ndim != 4 or g.shape[:2] != (rows, cols) or g.shape[3] != 3:
+            raise ValueError(f"goals_xyz_m must have shape (rows, cols, num_goals, 3), got {getattr(g, 'shape', type(g))}")
+        if g.shape[2] < 1:
+            raise ValueError("goals_xyz_m must hold at least one waypoint per sub-terrain")
+        for name in ("spawn_xyz_m", "goals_xyz_m", "difficulty"):
+            value = getattr(self, name)
+            if not np.issubdtype(value.dtype, np.number) or np.issubdtype(value.dtype, np.complexfloating):
+                raise ValueError(f"{name} must be a real numeric array, got dtype {value.dtype}")
+            _check_finite(name, value, "spawn points, waypoints and difficulties must be finite")
+        if self.vertical_step_m > 0:
+            units = h.astype(np.float64) / float(self.vertical_step_m)
+            off = float(np.max(np.abs(units - np.round(units))))
+            if off > 1e-3:
+                raise ValueError(f"heights_m are not multiples of vertical_step_m={self.vertical_step_m} [m] (off by up to "
+                                 f"{off:.3g} steps): quantize them or pass vertical_step_m=0")
 
     @property
     def num_rows(self) -> int:
@@ -106,6 +144,33 @@ class TerrainMap:
         """Height [m] of the nearest cell under world points [m], shape [..., 2] -> [...]."""
         idx = self.cell_of(xy_m)
         return self.heights_m[idx[..., 0], idx[..., 1]]
+
+
+def _numeric(value) -> bool:
+    try:
+        np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def _check_scalar(name: str, value, *, positive: bool = False) -> None:
+    """A finite real number, > 0 with ``positive`` else >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number [m], got {value!r}")
+    if not np.isfinite(value):
+        raise ValueError(f"{name} must be finite [m], got {value}")
+    if positive and not value > 0:
+        raise ValueError(f"{name} must be > 0 [m], got {value}")
+    if not positive and value < 0:
+        raise ValueError(f"{name} must be >= 0 [m], got {value}")
+
+
+def _check_finite(name: str, value: np.ndarray, what: str) -> None:
+    bad = ~np.isfinite(np.asarray(value, dtype=np.float64))
+    if bad.any():
+        first = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(f"{name} contains NaN or infinite values ({int(bad.sum())}, the first at index {first}); {what}")
 
 
 def flat_map(size_m: float = 8.0, cell_m: float = 0.1, height_m: float = 0.0) -> TerrainMap:
