@@ -319,3 +319,94 @@ def test_bad_input(device):
         ScandotNoise(dropout_prob=1.5)
     with pytest.raises(ValueError, match="height_std_m"):
         ScandotNoise(height_std_m=-0.1)
+
+
+# --- held heights (10 Hz), values with the current base height (every step) -----------------------------------
+
+
+def _held(heights, poses, device, origin=ORIGIN, cell=CELL, **kwargs) -> wp.array:
+    from xp_engine.kernels.scandots import sample_scandot_heights
+
+    poses = np.atleast_2d(np.asarray(poses, dtype=np.float32))
+    out = wp.empty((poses.shape[0], P), dtype=wp.float32, device=device)
+    sample_scandot_heights(upload_heights(heights, device=device), origin, cell,
+                           wp.array(poses, dtype=wp.transform, device=device), out, **kwargs)
+    return out
+
+
+def _values(held: wp.array, poses, device, **kwargs) -> np.ndarray:
+    from xp_engine.kernels.scandots import scandots_from_heights
+
+    poses = np.atleast_2d(np.asarray(poses, dtype=np.float32))
+    out = wp.empty(held.shape, dtype=wp.float32, device=device)
+    scandots_from_heights(held, wp.array(poses, dtype=wp.transform, device=device), out, **kwargs)
+    return out.numpy()
+
+
+@pytest.mark.parametrize("interp", ["min3", "bilinear"])
+def test_held_heights_then_values_equal_the_fused_kernel_and_references(device, interp):
+    from xp_engine.kernels.scandots import sample_scandot_heights_reference, scandots_from_heights_reference
+
+    terrain = generate_terrain(dataclasses.replace(small_terrain_cfg(), seed=2))
+    poses = _random_poses(np.random.default_rng(2), 32, terrain)
+    kw = dict(origin=terrain.origin_xy_m, cell=terrain.cell_m, interp=interp)
+    held = _held(terrain.heights_m, poses, device, **kw)
+    expected_h = sample_scandot_heights_reference(terrain.heights_m, terrain.origin_xy_m, terrain.cell_m, poses,
+                                                  interp=interp)
+    np.testing.assert_allclose(held.numpy(), expected_h, atol=TOL, rtol=0)
+    values = _values(held, poses, device)
+    np.testing.assert_allclose(values, scandots_from_heights_reference(expected_h, poses), atol=TOL, rtol=0)
+    np.testing.assert_allclose(values, _scan(terrain.heights_m, poses, device, **kw), atol=TOL, rtol=0)
+
+
+def test_scandots_follow_the_base_up_between_two_10hz_updates(device):
+    # A 0.1 m high floor; the heights are sampled (10 Hz update) with the base at z 0.3 m. Before the next update
+    # the base rises by 0.25 m: the reference recomputes clip(z - 0.3 - h, -1, 1) with the new z at every step,
+    # from the held heights, so every value goes up by 0.25 m, while the held heights do not change.
+    h = np.full((80, 80), 0.1, dtype=np.float32)
+    h[40:, :] = 1.2  # a 1.1 m block ahead: its values clip at -1 before the rise
+    at_update = _pose(1.5, 2.0, 0.3, yaw=0.3)
+    later = at_update.copy()
+    later[2] += 0.25
+    later[:2] += 0.5  # the base also moved forward: the held heights are still those of the update pose
+    held = _held(h, at_update, device)
+    held_before = held.numpy().copy()
+    v0 = _values(held, at_update, device)
+    v1 = _values(held, later, device)
+    np.testing.assert_array_equal(held.numpy(), held_before)
+    assert np.all(v1 > v0)  # every scandot changed
+    unclipped = (v0 > -1.0 + 1e-6) & (v1 < 1.0 - 1e-6)
+    assert unclipped.sum() > 50 and (~unclipped).sum() > 0
+    np.testing.assert_allclose((v1 - v0)[unclipped], 0.25, atol=1e-6)
+    np.testing.assert_allclose(v1, np.clip(0.55 - 0.3 - held_before, -1, 1), atol=1e-6)
+    # ... and it is not what a fresh 10 Hz update at the new pose would read (the base moved 0.5 m forward)
+    assert np.abs(_scan(h, later, device) - v1).max() > 0.5
+
+
+def test_held_heights_mark_dropped_points_and_values_fill_them(device):
+    fill = -0.77
+    noise = ScandotNoise(dropout_prob=0.25, dropout_fill=fill)
+    poses = np.stack([_pose(2.0, 2.0, Z_CLEAN)] * 64)
+    held = _held(np.zeros((80, 80), dtype=np.float32), poses, device, noise=noise, seed=3,
+                 counter=wp.zeros(1, dtype=wp.int32, device=device))
+    dropped = np.isnan(held.numpy())
+    assert 0.15 < dropped.mean() < 0.35
+    v = _values(held, poses, device, dropout_fill=fill)
+    np.testing.assert_array_equal(v[dropped], np.float32(fill))
+    np.testing.assert_allclose(v[~dropped], Z_CLEAN - 0.3, atol=1e-6)
+
+
+def test_values_from_heights_bad_input(device):
+    from xp_engine.kernels.scandots import scandots_from_heights
+
+    held = wp.zeros((2, P), dtype=wp.float32, device=device)
+    pose = wp.array(np.stack([_pose(0, 0, 0.3)] * 2), dtype=wp.transform, device=device)
+    out = wp.zeros((2, P), dtype=wp.float32, device=device)
+    with pytest.raises(ValueError, match="held_heights"):
+        scandots_from_heights(wp.zeros(P, dtype=wp.float32, device=device), pose, out)
+    with pytest.raises(ValueError, match="base_pose_w"):
+        scandots_from_heights(held, wp.array(np.stack([_pose(0, 0, 0.3)] * 3), dtype=wp.transform, device=device), out)
+    with pytest.raises(ValueError, match="out_scan"):
+        scandots_from_heights(held, pose, wp.zeros((2, P + 1), dtype=wp.float32, device=device))
+    with pytest.raises(ValueError, match="dropout_fill"):
+        scandots_from_heights(held, pose, out, dropout_fill=float("nan"))

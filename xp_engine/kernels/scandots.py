@@ -11,6 +11,13 @@ quaternion with its x, y parts zeroed, renormalized) and shifted by the base xy.
 
 Output ``clip(base_z - height_offset_m - h, -clip_m, clip_m)`` [m] into a caller-owned [N, P] float32 buffer.
 
+Held heights, fresh base height. The reference samples the terrain heights at 10 Hz (``_get_heights`` every
+``update_interval`` steps) but computes the observed values ``clip(root_z - 0.3 - h, -1, 1)`` every step with
+the current base height. ``sample_scandot_heights`` writes the sampled heights ``h`` (noise included, NaN for a
+dropped point) into a held [N, P] buffer; ``scandots_from_heights`` turns a held buffer and the current base
+poses into the values (one small launch per step). ``sample_scandots`` does both at once (heights and values at
+the same pose).
+
 Noise (the paper's "Noisy" elevation-map baseline; compiled in only when enabled) is drawn in-kernel from
 ``wp.rand_init``: per point a Gaussian height error and a Gaussian xy jitter of the sampling point (robot frame),
 per env a constant Gaussian height offset, and per point a dropout to ``dropout_fill`` (an output value). The
@@ -167,7 +174,7 @@ def _height_bilinear(h: wp.array2d(dtype=wp.float32), u: wp.float64, v: wp.float
 
 
 @functools.cache
-def _make_scandot_kernel(bilinear: bool, noisy: bool):
+def _make_scandot_kernel(bilinear: bool, noisy: bool, heights_only: bool = False):
     height_at = _height_bilinear if bilinear else _height_min3
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -220,10 +227,16 @@ def _make_scandot_kernel(bilinear: bool, noisy: bool):
         x_w = wp.float64(pos[0]) + cs[0] * px - cs[1] * py
         y_w = wp.float64(pos[1]) + cs[1] * px + cs[0] * py
         hm = height_at(h, (x_w - origin_x) / cell, (y_w - origin_y) / cell)
-        value = wp.clamp(pos[2] - height_offset - (hm + noise_h), -clip, clip)
-        if dropped:
-            value = dropout_fill
-        out[e, p] = value
+        if wp.static(heights_only):  # the held terrain height (NaN marks a dropped point)
+            held = hm + noise_h
+            if dropped:
+                held = wp.nan
+            out[e, p] = held
+        else:
+            value = wp.clamp(pos[2] - height_offset - (hm + noise_h), -clip, clip)
+            if dropped:
+                value = dropout_fill
+            out[e, p] = value
 
     return scandot_kernel
 
@@ -231,6 +244,24 @@ def _make_scandot_kernel(bilinear: bool, noisy: bool):
 @wp.kernel(enable_backward=False)
 def _advance_counter_kernel(counter: wp.array(dtype=wp.int32)):
     counter[0] = counter[0] + 1
+
+
+@wp.kernel(enable_backward=False)
+def _values_from_heights_kernel(
+    held: wp.array2d(dtype=wp.float32),
+    base_pose_w: wp.array(dtype=wp.transform),
+    height_offset: float,
+    clip: float,
+    dropout_fill: float,
+    out: wp.array2d(dtype=wp.float32),
+):
+    e, p = wp.tid()
+    hm = held[e, p]
+    value = dropout_fill
+    if not wp.isnan(hm):
+        z = wp.transform_get_translation(base_pose_w[e])[2]
+        value = wp.clamp(z - height_offset - hm, -clip, clip)
+    out[e, p] = value
 
 
 def sample_scandots(
@@ -269,6 +300,59 @@ def sample_scandots(
         height_offset_m: Subtracted from base_z - h (reference 0.3).
         clip_m: Output clip [m] (reference 1.0).
     """
+    _launch_sampling(heights_m, origin_xy_m, cell_m, base_pose_w, out_scan, grid, interp, noise, seed, counter, epoch,
+                     height_offset_m, clip_m, heights_only=False)
+
+
+def sample_scandot_heights(
+    heights_m: wp.array,
+    origin_xy_m: tuple[float, float],
+    cell_m: float,
+    base_pose_w: wp.array,
+    out_heights: wp.array,
+    *,
+    grid: ScandotGrid | None = None,
+    interp: str = "min3",
+    noise: ScandotNoise | None = None,
+    seed: int = 0,
+    counter: wp.array | None = None,
+    epoch: wp.array | None = None,
+) -> None:
+    """Sample the terrain height under every scandot into ``out_heights`` [N, P] float32 [m] (the reference's
+    ``measured_heights``, refreshed at 10 Hz): noise included, NaN for a dropped point. Arguments as
+    ``sample_scandots``; turn the held heights into values with ``scandots_from_heights``."""
+    _launch_sampling(heights_m, origin_xy_m, cell_m, base_pose_w, out_heights, grid, interp, noise, seed, counter,
+                     epoch, REFERENCE_HEIGHT_OFFSET_M, REFERENCE_CLIP_M, heights_only=True)
+
+
+def scandots_from_heights(
+    held_heights: wp.array,
+    base_pose_w: wp.array,
+    out_scan: wp.array,
+    *,
+    height_offset_m: float = REFERENCE_HEIGHT_OFFSET_M,
+    clip_m: float = REFERENCE_CLIP_M,
+    dropout_fill: float = 0.0,
+) -> None:
+    """Scandot values ``clip(base_z - height_offset_m - h, -clip_m, clip_m)`` [N, P] from held heights ``h``
+    (``sample_scandot_heights``) and the *current* base poses, as the reference computes them every step;
+    ``dropout_fill`` where ``h`` is NaN (a dropped point: pass the noise's ``dropout_fill``). One launch."""
+    if not isinstance(held_heights, wp.array) or held_heights.ndim != 2:
+        raise ValueError("held_heights must be a 2-D wp.array float32 [num_envs, num_points]")
+    device = held_heights.device
+    check_array(held_heights, "held_heights", wp.float32, held_heights.shape, device)
+    check_array(base_pose_w, "base_pose_w", wp.transform, (held_heights.shape[0],), device)
+    check_array(out_scan, "out_scan", wp.float32, held_heights.shape, device)
+    for name, value in (("height_offset_m", height_offset_m), ("clip_m", clip_m), ("dropout_fill", dropout_fill)):
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value}")
+    wp.launch(_values_from_heights_kernel, dim=held_heights.shape,
+              inputs=[held_heights, base_pose_w, float(height_offset_m), float(clip_m), float(dropout_fill)],
+              outputs=[out_scan], device=device)
+
+
+def _launch_sampling(heights_m, origin_xy_m, cell_m, base_pose_w, out, grid, interp, noise, seed, counter, epoch,
+                     height_offset_m, clip_m, *, heights_only: bool) -> None:
     grid = ScandotGrid() if grid is None else grid
     check_heights_warp(heights_m)
     cell = check_cell(cell_m)
@@ -278,7 +362,7 @@ def sample_scandots(
         raise ValueError("base_pose_w must be a 1-D wp.array of wp.transform [num_envs]")
     num_envs = base_pose_w.shape[0]
     check_array(base_pose_w, "base_pose_w", wp.transform, (num_envs,), device)
-    check_array(out_scan, "out_scan", wp.float32, (num_envs, grid.num_points), device)
+    check_array(out, "out_heights" if heights_only else "out_scan", wp.float32, (num_envs, grid.num_points), device)
     noisy = noise is not None and noise.enabled
     if noisy:
         if counter is None:
@@ -290,7 +374,7 @@ def sample_scandots(
     seed_points = int(seed) % (2**31)
     seed_env = (int(seed) ^ _ENV_STREAM) % (2**31)
     wp.launch(
-        _make_scandot_kernel(interp == "bilinear", noisy),
+        _make_scandot_kernel(interp == "bilinear", noisy, heights_only),
         dim=(num_envs, grid.num_points),
         inputs=[
             heights_m, float(origin_xy_m[0]), float(origin_xy_m[1]), cell, base_pose_w,
@@ -299,7 +383,7 @@ def sample_scandots(
             n.height_std_m, n.env_offset_std_m, n.xy_std_m, n.dropout_prob, n.dropout_fill,
             seed_points, seed_env, counter if noisy else None, epoch if noisy else None,
         ],
-        outputs=[out_scan],
+        outputs=[out],
         device=device,
     )
     if noisy:
@@ -332,6 +416,35 @@ def sample_scandots_reference(
     clip_m: float = REFERENCE_CLIP_M,
 ) -> np.ndarray:
     """numpy reference of ``sample_scandots`` without noise (float64 loops): base_pose_w [N, 7] -> [N, P]."""
+    held = sample_scandot_heights_reference(heights_m, origin_xy_m, cell_m, base_pose_w, grid=grid, interp=interp)
+    return scandots_from_heights_reference(held, base_pose_w, height_offset_m=height_offset_m, clip_m=clip_m)
+
+
+def scandots_from_heights_reference(
+    held_heights: np.ndarray,
+    base_pose_w: np.ndarray,
+    *,
+    height_offset_m: float = REFERENCE_HEIGHT_OFFSET_M,
+    clip_m: float = REFERENCE_CLIP_M,
+    dropout_fill: float = 0.0,
+) -> np.ndarray:
+    """numpy reference of ``scandots_from_heights``: held heights [N, P], base_pose_w [N, 7] -> values [N, P]."""
+    h = np.asarray(held_heights, dtype=np.float64)
+    z = np.asarray(base_pose_w, dtype=np.float64)[:, 2:3]
+    out = np.clip(z - height_offset_m - h, -clip_m, clip_m)
+    return np.where(np.isnan(h), dropout_fill, out)
+
+
+def sample_scandot_heights_reference(
+    heights_m: np.ndarray,
+    origin_xy_m: tuple[float, float],
+    cell_m: float,
+    base_pose_w: np.ndarray,
+    *,
+    grid: ScandotGrid | None = None,
+    interp: str = "min3",
+) -> np.ndarray:
+    """numpy reference of ``sample_scandot_heights`` without noise (float64 loops): base_pose_w [N, 7] -> [N, P]."""
     grid = ScandotGrid() if grid is None else grid
     h = check_heights_numpy(heights_m).astype(np.float64)
     cell = check_cell(cell_m)
@@ -354,5 +467,5 @@ def sample_scandots_reference(
                 fv = min(max(v - j, 0.0), 1.0)
                 hm = ((h[i, j] * (1 - fv) + h[i, j + 1] * fv) * (1 - fu)
                       + (h[i + 1, j] * (1 - fv) + h[i + 1, j + 1] * fv) * fu)
-            out[e, p] = min(max(pose[e, 2] - height_offset_m - hm, -clip_m), clip_m)
+            out[e, p] = hm
     return out

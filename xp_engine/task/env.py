@@ -29,7 +29,12 @@ except ImportError:  # pragma: no cover
 from xp_engine.kernels import base_state as BS
 from xp_engine.kernels.common import upload_heights
 from xp_engine.kernels.edges import compute_edge_mask, feet_on_edge
-from xp_engine.kernels.scandots import ScandotGrid, noisy_elevation_map_noise, sample_scandots
+from xp_engine.kernels.scandots import (
+    ScandotGrid,
+    noisy_elevation_map_noise,
+    sample_scandot_heights,
+    scandots_from_heights,
+)
 from xp_engine.sim.build_timer import BuildTimer
 from xp_engine.sim.physics import PhysicsCore
 from xp_engine.task import goals as G
@@ -94,6 +99,8 @@ class ParkourEnv(VecEnv):
         self.feet_on_edge = wp.to_torch(self._on_edge)
         self.scan_grid = ScandotGrid()
         self._scan = wp.zeros((n, self.scan_grid.num_points), dtype=wp.float32, device=wdev)
+        self._scan_heights = wp.zeros((n, self.scan_grid.num_points), dtype=wp.float32, device=wdev)
+        """Terrain heights under the scandots [N, P] m, sampled at 10 Hz; the values follow the base every step."""
         self.scandots = wp.to_torch(self._scan)
         jq = self.sim.state_0.joint_q
         self._root_pose = wp.array(ptr=jq.ptr, shape=(n,), strides=(self.sim.coords_per_env * 4,),
@@ -381,11 +388,15 @@ class ParkourEnv(VecEnv):
         if refresh or force_refresh:
             self.delta_yaw.copy_(dy)
             self.delta_next_yaw.copy_(dny)
-            sample_scandots(self._heights, self.terrain.origin_xy_m, self.terrain.cell_m, self._root_pose, self._scan,
-                            grid=self.scan_grid, noise=self._scan_noise, seed=self.cfg.seed, counter=self._scan_counter)
+            sample_scandot_heights(self._heights, self.terrain.origin_xy_m, self.terrain.cell_m, self._root_pose,
+                                   self._scan_heights, grid=self.scan_grid, noise=self._scan_noise, seed=self.cfg.seed,
+                                   counter=self._scan_counter)
         else:  # envs reset this step still get their heading at once
             self.delta_yaw.copy_(torch.where(fresh, dy, self.delta_yaw))
             self.delta_next_yaw.copy_(torch.where(fresh, dny, self.delta_next_yaw))
+        if refresh or force_refresh or self.cfg.scandots_every_step:  # reference: held heights, current base z
+            scandots_from_heights(self._scan_heights, self._root_pose, self._scan,
+                                  dropout_fill=self._scan_noise.dropout_fill if self._scan_noise is not None else 0.0)
         proprio = self.obs_buf[:, lay.proprio]
         O.write_proprio(proprio, base_ang_vel_b=st["ang_vel_b"], roll=st["roll"], pitch=st["pitch"],
                         delta_yaw=self.delta_yaw, delta_next_yaw=self.delta_next_yaw, v_cmd=self.v_cmd,

@@ -25,6 +25,9 @@ class EnvCfg:
     "xy" (an option: all sides and diagonals; ``kernels/edges.py``)."""
     edge_trenches: bool = False
     """Edge mode "x": also mark one-cell trenches, which the reference's rule misses (an option)."""
+    scandots_every_step: bool = True
+    """Scandot values clip(base_z - 0.3 - h, -1, 1) from the current base height at every step, with the terrain
+    heights h held from the last 10 Hz sampling (the reference); False holds the values themselves at 10 Hz."""
     reset_joint_offset_rad: tuple[float, float] = (0.0, 0.9)
     """Reset joint angles = default + U(lo, hi) per joint (the reference's positive-only offset), then clipped to
     the joint limits."""
