@@ -1,0 +1,238 @@
+"""Evaluation (xp_engine.evaluate): the metric functions on synthetic trajectories, the courses, the report
+(table and JSON agree), bad input, and one small end-to-end CLI run on the CPU."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from xp_engine.evaluation.courses import EVAL_TERRAINS, build_course
+from xp_engine.evaluation.metrics import TrialRecorder, feet_on_edge_count, goals_fraction, mean_std, x_progress
+from xp_engine.evaluation.report import (
+    DETAIL_METRICS,
+    MAIN_METRICS,
+    METRICS,
+    build_report,
+    format_stat,
+    markdown_table,
+    policy_entry,
+    write_report,
+)
+from xp_engine.terrain.config import small_terrain_cfg
+
+DT = 0.02
+
+
+@pytest.fixture(scope="module")
+def course():
+    return build_course("hurdle", small_terrain_cfg(), difficulties=[0.5], lanes_per_difficulty=1, seed=3)
+
+
+def walk(recorder, x0, y, speed, steps, fall_at=None):
+    """Feed a straight walk along +x at ``speed`` [m/s] (one row per robot) into ``recorder``."""
+    n = x0.shape[0]
+    zero = torch.zeros(n)
+    for k in range(1, steps + 1):
+        x = x0 + speed * k * DT
+        done = torch.zeros(n, dtype=torch.bool)
+        if fall_at is not None:
+            done = torch.tensor([k == f for f in fall_at])
+            x = torch.where(done, x0, x)  # the env has already reset the fallen robot to its spawn
+        recorder.record(torch.stack([x, y], dim=1), zero, done, done, zero)
+
+
+def test_courses_one_type_fixed_difficulties():
+    cfg = small_terrain_cfg()
+    for name in EVAL_TERRAINS:
+        c = build_course(name, cfg, difficulties=[0.2, 0.8], lanes_per_difficulty=2, seed=1)
+        tm = c.terrain
+        assert tm.num_rows == 1 and tm.num_cols == 4 and len(set(tm.type_ids.ravel().tolist())) == 1
+        assert np.allclose(tm.difficulty[0], [0.2, 0.2, 0.8, 0.8])
+        assert np.all(c.x_end_m > c.x_start_m) and c.x_edge_mask.shape == tm.heights_m.shape
+        again = build_course(name, cfg, difficulties=[0.2, 0.8], lanes_per_difficulty=2, seed=1)
+        assert np.array_equal(again.terrain.heights_m, tm.heights_m)  # deterministic for a seed
+    assert c.x_edge_mask.any()
+
+
+def test_constant_speed_walk_gets_its_geometric_mxd_and_still_robot_zero(course):
+    x_start = torch.tensor(course.x_start_m[[0, 0, 0]], dtype=torch.float32)
+    x_end = torch.tensor(course.x_end_m[[0, 0, 0]], dtype=torch.float32)
+    y = torch.full((3,), 2.0)
+    speed = torch.tensor([0.0, 0.4, 5.0])  # held still, a slow walk, one that runs past the end
+    steps = 250  # 5 s
+    rec = TrialRecorder(torch.stack([x_start, y], 1), x_start, x_end, DT, num_goals=8)
+    walk(rec, x_start, y, speed, steps)
+    r = rec.result(torch.zeros(3))
+    length = float(x_end[0] - x_start[0])
+    assert r["mxd"][0] == 0.0
+    assert r["mxd"][1] == pytest.approx(0.4 * steps * DT / length, rel=1e-5)
+    assert r["mxd"][2] == 1.0
+    assert torch.all(r["fell"] == 0) and torch.all(torch.isnan(r["time_to_fall_s"]))
+    assert torch.all(r["steps"] == steps)
+
+
+def test_fall_ends_the_trial(course):
+    x_start = torch.tensor(course.x_start_m[[0, 0]], dtype=torch.float32)
+    x_end = torch.tensor(course.x_end_m[[0, 0]], dtype=torch.float32)
+    y = torch.full((2,), 2.0)
+    rec = TrialRecorder(torch.stack([x_start, y], 1), x_start, x_end, DT, num_goals=8)
+    walk(rec, x_start, y, torch.tensor([1.0, 1.0]), 100, fall_at=[40, -1])
+    r = rec.result(torch.tensor([3, 7]))
+    length = float(x_end[0] - x_start[0])
+    assert r["fell"].tolist() == [1.0, 0.0]
+    assert r["time_to_fall_s"][0] == pytest.approx(40 * DT)
+    assert r["mxd"][0] == pytest.approx(min(1.0, 39 * DT / length), rel=1e-5)  # the last counted step is 39
+    assert r["steps"].tolist() == [39.0, 100.0]
+    assert r["mxd_goals"][1] == pytest.approx(1.0)  # 7 of the 7 waypoints after the start
+
+
+def test_goals_fraction_and_mean_std():
+    assert goals_fraction(torch.tensor([0, 7, 8, 3]), 8).tolist() == pytest.approx([0.0, 1.0, 1.0, 3 / 7])
+    finished = x_progress(torch.tensor([2.0]), torch.tensor([1.0]), torch.tensor([11.0]), torch.tensor([True]))
+    assert finished.tolist() == [1.0]
+    s = mean_std(torch.tensor([1.0, 3.0, math.nan]))
+    assert s == {"mean": 2.0, "std": 1.0, "n": 2}
+    assert mean_std(torch.tensor([math.nan]))["n"] == 0
+
+
+def test_mev_counts_a_pinned_foot_once_per_step(course):
+    from xp_engine.kernels.edges import feet_on_edge_reference
+
+    tm, mask = course.terrain, torch.as_tensor(course.x_edge_mask)
+    ei, ej = np.argwhere(course.x_edge_mask)[0]
+    fi, fj = np.argwhere(~course.x_edge_mask)[0]
+    ox, oy = tm.origin_xy_m
+    on = (ox + ei * tm.cell_m, oy + ej * tm.cell_m, 0.0)
+    off = (ox + fi * tm.cell_m, oy + fj * tm.cell_m, 0.0)
+    feet = torch.tensor([[on, off, off, off], [on, off, off, off]], dtype=torch.float32)
+    contact = torch.tensor([[True] * 4, [False, True, True, True]])
+    count = feet_on_edge_count(feet, contact, mask, tm.origin_xy_m, tm.cell_m)
+    assert count.tolist() == [1, 0]
+    ref = feet_on_edge_reference(course.x_edge_mask, tm.origin_xy_m, tm.cell_m, feet.numpy())
+    assert torch.equal(count, (torch.as_tensor(ref) & contact).sum(-1))
+    x = torch.zeros(2)
+    rec = TrialRecorder(torch.stack([x, x], 1), x, x + 10.0, DT, num_goals=8)
+    for _ in range(10):
+        c = feet_on_edge_count(feet, contact, mask, tm.origin_xy_m, tm.cell_m)
+        rec.record(torch.stack([x, x], 1), c, torch.zeros(2, dtype=torch.bool), torch.zeros(2, dtype=torch.bool), x)
+    r = rec.result(torch.zeros(2))
+    assert rec.edge_sum.tolist() == [10, 0] and r["mev"].tolist() == [1.0, 0.0]
+
+
+def fake_results(seed):
+    g = torch.Generator().manual_seed(seed)
+    out = {}
+    for name in ("hurdle", "gap"):
+        n = 6
+        out[name] = {"mxd": torch.rand(n, generator=g).double(), "mxd_goals": torch.rand(n, generator=g).double(),
+                     "mev": torch.rand(n, generator=g).double(), "fell": (torch.rand(n, generator=g) < 0.5).double(),
+                     "time_to_fall_s": torch.tensor([1.0, math.nan, 2.5, math.nan, 3.0, math.nan]).double(),
+                     "steps": torch.full((n,), 10.0).double(),
+                     "difficulty": torch.tensor([0.5, 0.5, 0.5, 1.0, 1.0, 1.0]).double()}
+    return out
+
+
+def parse_table(text):
+    lines = [ln for ln in text.splitlines() if ln.startswith("|")]
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    rows = {}
+    for ln in lines[2:]:
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        rows[cells[0]] = dict(zip(head[1:], cells[1:]))
+    return head, rows
+
+
+def test_table_rows_columns_and_json_agree(tmp_path):
+    policies = {"ours": policy_entry(fake_results(0), checkpoint="a.pt", task="parkour_teacher"),
+                "noclear": policy_entry(fake_results(1), checkpoint="b.pt", task="no_clear")}
+    report = build_report({"num_envs": 6, "seconds": 1.0, "seed": 0}, policies)
+    paths = write_report(report, tmp_path)
+    assert paths["png"].stat().st_size > 1000
+    loaded = json.loads(paths["json"].read_text())
+    assert loaded == report
+    md = paths["markdown"].read_text()
+    for metrics in (MAIN_METRICS, DETAIL_METRICS):
+        head, rows = parse_table(markdown_table(loaded, metrics))
+        assert markdown_table(loaded, metrics) in md
+        assert head == ["Terrain"] + [f"{p} {METRICS[m]}" for p in ("ours", "noclear") for m in metrics]
+        assert list(rows) == ["Hurdle", "Gap", "**Total**"]
+        for p in ("ours", "noclear"):
+            for title, key in (("Hurdle", "hurdle"), ("Gap", "gap"), ("**Total**", None)):
+                summ = loaded["policies"][p]["total"] if key is None else loaded["policies"][p]["terrains"][key]
+                for m in metrics:
+                    want = (format_stat(summ[m], 2, with_n=True) if m == "time_to_fall_s" else format_stat(summ[m]))
+                    assert rows[title][f"{p} {METRICS[m]}"] == want
+    # the total pools all robots: its MXD is the mean of the 12 values
+    pooled = torch.cat([fake_results(0)[t]["mxd"] for t in ("hurdle", "gap")])
+    assert loaded["policies"]["ours"]["total"]["mxd"]["mean"] == pytest.approx(float(pooled.mean()))
+    assert loaded["policies"]["ours"]["total"]["time_to_fall_s"]["n"] == 6
+
+
+def run_folder(tmp_path, task="smoke"):
+    run = tmp_path / "run_a"
+    run.mkdir()
+    (run / "config.json").write_text(json.dumps({"task": task}))
+    ckpt = run / "model_1.pt"
+    ckpt.write_bytes(b"not a checkpoint")
+    return ckpt
+
+
+def one_line_error(capsys):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: "), err
+    return err[0]
+
+
+def test_bad_input_is_one_line_exit_2(tmp_path, capsys):
+    from xp_engine.evaluate import main
+
+    ckpt = str(run_folder(tmp_path))
+    assert main(["--checkpoint", ckpt, "--terrains", "lava", "--device", "cpu"]) == 2
+    assert "unknown terrain 'lava'" in one_line_error(capsys)
+    assert main(["--checkpoint", ckpt, "--num-envs", "0", "--device", "cpu"]) == 2
+    assert "--num-envs" in one_line_error(capsys)
+    assert main(["--checkpoint", str(tmp_path / "missing.pt"), "--device", "cpu"]) == 2
+    assert "does not exist" in one_line_error(capsys)
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "config.json").write_text(json.dumps({"task": "no_such_task"}))
+    (other / "model_1.pt").write_bytes(b"x")
+    assert main(["--checkpoint", str(other / "model_1.pt"), "--device", "cpu"]) == 2
+    assert "task 'no_such_task' is not known" in one_line_error(capsys)
+
+
+TINY = ["--num-envs", "2", "--seconds", "0.2", "--terrains", "hurdle", "--difficulties", "0.5", "--lanes", "1",
+        "--device", "cpu", "--seed", "5", "--quiet"]
+
+
+def test_end_to_end_cli_on_cpu(tmp_path, capsys):
+    """A standing robot (zero actions) on a tiny hurdle course: exit 0, files written, MXD about 0; the same
+    seed gives the same JSON; a checkpoint that cannot be loaded for the task is a one-line error."""
+    from xp_engine.evaluate import main
+
+    ckpt = str(run_folder(tmp_path))
+    calls = []
+
+    def still(path, env, run):
+        calls.append((path, run["task"]))
+        return lambda obs: torch.zeros(obs.batch_size[0], 12, device=env.device)
+
+    outs = [tmp_path / "a", tmp_path / "b"]
+    for out in outs:
+        assert main(["--checkpoint", ckpt, *TINY, "--out", str(out)], make_policy=still) == 0
+    assert calls == [(ckpt, "smoke")] * 2
+    report = json.loads((outs[0] / "eval.json").read_text())
+    assert (outs[0] / "eval.png").is_file() and (outs[0] / "eval.md").is_file()
+    ours = report["policies"]["run_a"]
+    assert ours["task"] == "smoke" and list(ours["terrains"]) == ["hurdle"]
+    h = ours["terrains"]["hurdle"]
+    assert h["robots"] == 2 and h["mxd"]["mean"] < 0.02 and h["mxd_goals"]["mean"] == 0.0
+    a = json.loads((outs[0] / "eval.json").read_text())
+    b = json.loads((outs[1] / "eval.json").read_text())
+    a["protocol"].pop("command"), b["protocol"].pop("command")
+    assert a == b
+    capsys.readouterr()
+    assert main(["--checkpoint", ckpt, *TINY, "--out", str(tmp_path / "c")]) == 2  # the real loader
+    assert "does not match task 'smoke'" in one_line_error(capsys)

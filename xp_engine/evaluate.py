@@ -1,0 +1,201 @@
+"""Evaluate parkour policies with the paper's metrics, per terrain type, and write the tables.
+
+    python -m xp_engine.evaluate --checkpoint logs/xp_engine/<run>/model_1500.pt
+    python -m xp_engine.evaluate --checkpoint CKPT --num-envs 256 --seconds 30 --seed 0 --terrains hurdle gap
+    python -m xp_engine.evaluate --compare ours=logs/xp_engine/<a>/model_1500.pt logs/xp_engine/<b>/model_1500.pt
+
+For each terrain (hurdle, step, gap, stones = tilted stepping stones, demo = the mixed demo course) a course of
+that type only at fixed difficulties (``xp_engine/evaluation/courses.py``); every robot starts at its lane's
+start, one trial each, curriculum off. Reported per terrain and in total, mean +- std over robots: MXD (the
+paper's x-progress in [0, 1], https://arxiv.org/abs/2309.14341), MXD in the reference code's waypoint form
+(https://github.com/chengxuxin/extreme-parkour, legged_gym/scripts/evaluate.py), MEV (feet in contact on x-edge
+cells per step), falls, and time to first fall. Written to ``--out``: eval.json, eval.md (tables made from the
+JSON) and eval.png. Deterministic for a seed on a given device. Bad input: one-line error, exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+from pathlib import Path
+
+from xp_engine.evaluation.courses import (
+    DEFAULT_DIFFICULTIES,
+    DEFAULT_LANES_PER_DIFFICULTY,
+    EVAL_TERRAINS,
+    build_course,
+    check_terrain_names,
+)
+
+CONTACT_PATHS = ("newton", "probes", "mujoco")
+
+
+# ------------------------------------------------------------------------------------------ policy_io coupling
+# The only two functions that know xp_engine.learning.policy_io: adapt them when that module changes.
+
+def read_policy_run(path: str) -> dict:
+    """The run config dict (with "task") of a policy file (``policy_io.read_run_config``)."""
+    from xp_engine.learning.policy_io import read_run_config
+
+    return read_run_config(path)
+
+
+def load_eval_policy(path: str, env, run: dict):
+    """A deterministic ``policy(obs TensorDict) -> actions [N, 12]`` for ``env`` (``policy_io.load_policy``)."""
+    from xp_engine.learning.policy_io import is_torchscript, load_policy, ppo_cfg_from_dict
+
+    ppo_cfg = None if is_torchscript(path) or "ppo" not in run else ppo_cfg_from_dict(run["ppo"])
+    return load_policy(path, env, ppo_cfg, input_groups=run.get("input_groups"))
+
+
+# ------------------------------------------------------------------------------------------------- helpers
+class EvalError(ValueError):
+    """Bad input: printed as one line, exit code 2."""
+
+
+def policy_name(spec: str) -> tuple[str, str]:
+    """``name=path`` or ``path`` (named by its run folder: the parent, or the grandparent of ``exported/``)."""
+    if "=" in spec and not Path(spec).exists():
+        name, path = spec.split("=", 1)
+        if not name or not path:
+            raise EvalError(f"policy {spec!r}: use PATH or NAME=PATH")
+        return name, path
+    p = Path(spec)
+    parent = p.parent.parent if p.parent.name == "exported" else p.parent
+    return (parent.name or p.stem), spec
+
+
+def unique_names(specs: list[str]) -> list[tuple[str, str]]:
+    out, seen = [], {}
+    for spec in specs:
+        name, path = policy_name(spec)
+        seen[name] = seen.get(name, 0) + 1
+        out.append((name if seen[name] == 1 else f"{name}#{seen[name]}", path))
+    return out
+
+
+def _one_line(err: BaseException) -> str:
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0] if text else ''}"
+
+
+def env_cfg_for(task: str, run: dict, args, seconds: float):
+    """The env config of ``task`` for evaluation: the run's contact path (or ``--contact-path``), the seed, and
+    episodes that outlast the horizon (one trial per robot)."""
+    from xp_engine.task.env_cfg import ENV_PRESETS
+
+    if task not in ENV_PRESETS:
+        raise EvalError(f"task {task!r} is not known; known: {', '.join(sorted(ENV_PRESETS))}")
+    cfg = ENV_PRESETS[task](num_envs=args.num_envs, device=args.device)
+    contact = args.contact_path or run.get("env", {}).get("sim", {}).get("contact_path")
+    sim = dataclasses.replace(cfg.sim, contact_path=contact) if contact else cfg.sim
+    dt = cfg.task.policy_dt_s
+    task_cfg = dataclasses.replace(cfg.task, episode_length_s=seconds + 2 * dt)
+    return dataclasses.replace(cfg, sim=sim, task=task_cfg, seed=args.seed)
+
+
+def evaluate_policy(name: str, path: str, args, *, make_policy=None) -> dict:
+    """Evaluate one policy file on every terrain; returns per terrain the per-robot metric tensors and info."""
+    from xp_engine.evaluation.rollout import ProgressBar, run_course
+    from xp_engine.task.env import ParkourEnv
+
+    if not Path(path).is_file():
+        raise EvalError(f"policy file {path!r} does not exist")
+    try:
+        run = read_policy_run(path)
+    except ValueError as err:
+        raise EvalError(str(err)) from None
+    task = args.task or run.get("task")
+    if task is None:
+        raise EvalError(f"{run.get('path', path)} names no task: pass --task")
+    make_policy = make_policy or load_eval_policy
+    per_terrain, info = {}, {"checkpoint": str(path), "task": task}
+    for terrain in args.terrains:
+        cfg = env_cfg_for(task, run, args, args.seconds)
+        course = build_course(terrain, cfg.terrain, difficulties=args.difficulties,
+                              lanes_per_difficulty=args.lanes, seed=args.seed)
+        env = ParkourEnv(cfg, terrain=course.terrain)
+        info["contact_path"] = env.sim.cfg.contact_path
+        try:
+            policy = make_policy(path, env, run)
+            probe = policy(env.get_observations())
+            if tuple(probe.shape) != (env.num_envs, env.num_actions):
+                raise ValueError(f"actions of shape {tuple(probe.shape)}, expected {(env.num_envs, env.num_actions)}")
+        except Exception as err:  # noqa: BLE001 (any loader failure is a mismatch between checkpoint and task)
+            raise EvalError(f"checkpoint {path!r} does not match task {task!r}: {_one_line(err)}") from None
+        steps = max(1, round(args.seconds / env.step_dt))
+        bar = ProgressBar(f"[xp_engine.evaluate] {name} {terrain:>6}", steps) if not args.quiet else None
+        per_terrain[terrain] = run_course(env, policy, course, steps, progress=bar.update if bar else None)
+        del env
+    return {"info": info, "terrains": per_terrain}
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m xp_engine.evaluate", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--checkpoint", help="model_<it>.pt of a run, or its exported/policy.pt")
+    g.add_argument("--compare", nargs="+", metavar="[NAME=]CKPT", help="several policies in one table")
+    p.add_argument("--task", default=None, help="env preset (default: each run's)")
+    p.add_argument("--num-envs", type=int, default=256, help="robots per terrain")
+    p.add_argument("--seconds", type=float, default=30.0, help="simulated time per terrain [s]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--terrains", nargs="+", default=list(EVAL_TERRAINS), metavar="NAME",
+                   help=f"of: {' '.join(EVAL_TERRAINS)} (default: all)")
+    p.add_argument("--difficulties", nargs="+", type=float, default=list(DEFAULT_DIFFICULTIES),
+                   help="fixed difficulties in [0, 1] of each course's lanes")
+    p.add_argument("--lanes", type=int, default=DEFAULT_LANES_PER_DIFFICULTY,
+                   help="differently seeded lanes per difficulty")
+    p.add_argument("--contact-path", choices=CONTACT_PATHS, default=None, help="terrain contacts (default: the run's)")
+    p.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: CUDA when available)")
+    p.add_argument("--out", default=None, help="output folder (default: logs/xp_engine/eval/<first policy name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p.parse_args(argv)
+
+
+def main(argv=None, *, make_policy=None) -> int:
+    """CLI entry point; ``make_policy(path, env, run)`` replaces the checkpoint loader (tests)."""
+    args = parse_args(argv)
+    try:
+        if args.num_envs < 1:
+            raise EvalError(f"--num-envs must be >= 1, got {args.num_envs}")
+        if not (math.isfinite(args.seconds) and args.seconds > 0):
+            raise EvalError(f"--seconds must be a finite time > 0 [s], got {args.seconds}")
+        if args.lanes < 1:
+            raise EvalError(f"--lanes must be >= 1, got {args.lanes}")
+        if any(not (0.0 <= d <= 1.0) for d in args.difficulties):
+            raise EvalError(f"--difficulties must lie in [0, 1], got {args.difficulties}")
+        args.terrains = list(check_terrain_names(args.terrains))
+        specs = unique_names([args.checkpoint] if args.checkpoint else args.compare)
+        from xp_engine.sim.physics import resolve_device
+
+        args.device = resolve_device(args.device)
+        t0 = time.perf_counter()
+        results = {name: evaluate_policy(name, path, args, make_policy=make_policy) for name, path in specs}
+    except (EvalError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+    from xp_engine.evaluation.report import build_report, policy_entry, write_report
+
+    protocol = {"num_envs": args.num_envs, "seconds": args.seconds, "seed": args.seed, "device": str(args.device),
+                "terrains": args.terrains, "difficulties": list(args.difficulties), "lanes": args.lanes,
+                "contact_path": args.contact_path or "run's", "command": "python -m xp_engine.evaluate "
+                + " ".join(sys.argv[1:] if argv is None else argv)}
+    policies = {name: policy_entry(r["terrains"], **r["info"]) for name, r in results.items()}
+    report = build_report(protocol, policies)
+    out = Path(args.out) if args.out else Path("logs/xp_engine/eval") / specs[0][0]
+    paths = write_report(report, out)
+    print(f"[xp_engine.evaluate] {len(specs)} policy(ies) x {len(args.terrains)} terrain(s) in "
+          f"{time.perf_counter() - t0:.1f} s; wrote {paths['markdown']}, {paths['json']}, {paths['png']}")
+    from xp_engine.evaluation.report import markdown_table
+
+    print(markdown_table(report))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

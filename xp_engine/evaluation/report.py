@@ -1,0 +1,170 @@
+"""The evaluation report: one JSON-able dict, and the markdown tables and PNG chart made from that dict only
+(so the tables and the JSON always agree)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import torch
+
+from xp_engine.evaluation.courses import TERRAIN_TITLES
+from xp_engine.evaluation.metrics import mean_std
+
+TOTAL = "total"
+METRICS: dict[str, str] = {
+    "mxd": "MXD ↑",
+    "mev": "MEV ↓",
+    "mxd_goals": "MXD goals ↑",
+    "fell": "falls ↓",
+    "time_to_fall_s": "first fall [s]",
+}
+"""Metric key -> column title."""
+MAIN_METRICS = ("mxd", "mev")
+"""The paper's Table 2 metrics (https://arxiv.org/abs/2309.14341)."""
+DETAIL_METRICS = ("mxd_goals", "fell", "time_to_fall_s")
+PAPER_TEACHER = {"mxd": 0.98, "mev": 0.03}
+"""The paper's Table 2 figures for its teacher (its courses, not these)."""
+
+
+def summarize(per_robot: dict[str, torch.Tensor]) -> dict:
+    """Mean +- std (and n) of every metric over the robots, overall and per difficulty."""
+    out = {"robots": int(per_robot["mxd"].numel())}
+    out.update({m: mean_std(per_robot[m]) for m in METRICS})
+    by = {}
+    d = per_robot["difficulty"]
+    for value in sorted(set(d.tolist())):
+        sel = d == value
+        by[f"{value:.2f}"] = {"robots": int(sel.sum()), **{m: mean_std(per_robot[m][sel]) for m in METRICS}}
+    out["by_difficulty"] = by
+    return out
+
+
+def policy_entry(per_terrain: dict[str, dict[str, torch.Tensor]], **info) -> dict:
+    """One policy's part of the report: ``info`` (checkpoint, task, ...), each terrain's summary and the total
+    (all robots of all terrains pooled)."""
+    terrains = {name: summarize(r) for name, r in per_terrain.items()}
+    keys = next(iter(per_terrain.values())).keys()
+    pooled = {k: torch.cat([r[k] for r in per_terrain.values()]) for k in keys}
+    return {**info, "terrains": terrains, TOTAL: summarize(pooled)}
+
+
+def build_report(protocol: dict, policies: dict[str, dict]) -> dict:
+    """The whole report: the protocol settings and, per policy name, its ``policy_entry``. JSON-safe (NaN ->
+    None)."""
+    return _json_safe({"protocol": protocol, "policies": policies})
+
+
+def _json_safe(obj):
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def format_stat(stat: dict | None, digits: int = 3, with_n: bool = False) -> str:
+    """``"mean ± std"`` of a ``mean_std`` dict from the report; ``n/a`` when it holds no value."""
+    if not stat or stat.get("mean") is None:
+        return "n/a"
+    s = f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
+    return f"{s} (n={stat['n']})" if with_n else s
+
+
+def _cell(report: dict, policy: str, row: str, metric: str) -> str:
+    entry = report["policies"][policy]
+    summary = entry[TOTAL] if row == TOTAL else entry["terrains"].get(row)
+    if summary is None:
+        return "n/a"
+    if metric == "time_to_fall_s":
+        return format_stat(summary[metric], 2, with_n=True)
+    return format_stat(summary[metric])
+
+
+def table_rows(report: dict) -> list[str]:
+    """Row keys of the tables: every evaluated terrain (first policy's order), then the total."""
+    names = []
+    for entry in report["policies"].values():
+        names += [t for t in entry["terrains"] if t not in names]
+    return names + [TOTAL]
+
+
+def row_title(row: str) -> str:
+    return "**Total**" if row == TOTAL else TERRAIN_TITLES.get(row, row)
+
+
+def markdown_table(report: dict, metrics=MAIN_METRICS) -> str:
+    """A markdown table: one row per terrain and the total, for each policy one column per metric."""
+    pols = list(report["policies"])
+    head = ["Terrain"] + [f"{p} {METRICS[m]}" for p in pols for m in metrics]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in table_rows(report):
+        cells = [row_title(row)] + [_cell(report, p, row, m) for p in pols for m in metrics]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def markdown_report(report: dict) -> str:
+    """The whole markdown file: protocol, the Table 2 layout (MXD, MEV), and the detail table."""
+    pr = report["protocol"]
+    proto = ", ".join(f"{k}={v}" for k, v in pr.items() if k != "command")
+    out = ["# Parkour evaluation", ""]
+    if pr.get("command"):
+        out += [f"Command: `{pr['command']}`", ""]
+    out += [f"Protocol: {proto}.", "",
+            "## MXD and MEV per terrain (the paper's Table 2 metrics)", "", markdown_table(report, MAIN_METRICS), "",
+            f"The paper's teacher on its own courses (Table 2, https://arxiv.org/abs/2309.14341): MXD "
+            f"{PAPER_TEACHER['mxd']}, MEV {PAPER_TEACHER['mev']}.", "",
+            "## Waypoints reached, falls, time to first fall", "", markdown_table(report, DETAIL_METRICS), "",
+            "Values are mean ± std over robots (one trial each). MXD: x-progress through the course in [0, 1]; "
+            "MXD goals: waypoints reached / (num_goals - 1); MEV: feet in contact on x-edge cells per step; "
+            "falls: fraction of trials that ended in a fall; first fall: time of the fall over the robots that "
+            "fell (n of them). See docs/results.md.", ""]
+    return "\n".join(out)
+
+
+def plot_report(report: dict, path: str | Path) -> Path:
+    """A PNG bar chart: MXD and MEV per terrain (and total), one bar per policy, std as error bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    pols = list(report["policies"])
+    rows = table_rows(report)
+    fig, axes = plt.subplots(1, 2, figsize=(max(8.0, 1.6 * len(rows) * max(1, len(pols)) / 1.5), 4.0))
+    width = 0.8 / max(1, len(pols))
+    x = np.arange(len(rows))
+    for ax, metric in zip(axes, MAIN_METRICS):
+        for k, p in enumerate(pols):
+            entry = report["policies"][p]
+            stats = [(entry[TOTAL] if r == TOTAL else entry["terrains"].get(r, {})).get(metric) or {} for r in rows]
+            means = [s.get("mean") if s.get("mean") is not None else np.nan for s in stats]
+            stds = [s.get("std") if s.get("std") is not None else 0.0 for s in stats]
+            ax.bar(x + (k - (len(pols) - 1) / 2) * width, means, width, yerr=stds, capsize=2, label=p)
+        ax.set_xticks(x, ["Total" if r == TOTAL else TERRAIN_TITLES.get(r, r) for r in rows], rotation=20)
+        ax.set_title(METRICS[metric])
+        if metric == "mxd":
+            ax.set_ylim(0, 1.05)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_report(report: dict, out_dir: str | Path) -> dict[str, Path]:
+    """Write ``eval.json``, ``eval.md`` and ``eval.png`` into ``out_dir`` (created); returns their paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"json": out / "eval.json", "markdown": out / "eval.md", "png": out / "eval.png"}
+    paths["json"].write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+    paths["markdown"].write_text(markdown_report(report))
+    plot_report(report, paths["png"])
+    return paths
