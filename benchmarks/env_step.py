@@ -37,7 +37,7 @@ def run_case(args, n: int, capture: bool) -> dict:
     with Timer(env.sim.device) as t_env:
         for _ in range(args.steps):
             obs, rew, done, extras = env.step(actions)
-    finite = bool(torch.isfinite(rew).all()) and bool(torch.isfinite(obs["teacher"]).all())
+    finite = bool(torch.isfinite(rew).all()) and all(bool(torch.isfinite(v).all()) for v in obs.values())
     target = env.sim.joint_pos_target
     q = env.default_dof_pos + 0.25 * actions
     fall_reset = FallReset(env.sim, env.terrain)

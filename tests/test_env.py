@@ -28,11 +28,11 @@ def test_observation_groups_and_layout(device):
     assert obs["policy"].shape == (4, 53 + 530)
     assert obs["scandots"].shape == (4, 132)
     assert obs["privileged"].shape == (4, 9 + 29)
-    assert obs["teacher"].shape == (4, 753) and obs["critic"].shape == (4, 753)
+    assert set(obs.keys()) == {"policy", "scandots", "privileged"}
     lay = env.layout
     assert (lay.proprio, lay.scandots, lay.priv_explicit, lay.priv_latent, lay.history) == (
         slice(0, 53), slice(53, 185), slice(185, 194), slice(194, 223), slice(223, 753))
-    t = obs["teacher"]
+    t = env.obs_buf
     # The policy group is proprio then history of the teacher layout; scandots are the kernel's output.
     assert torch.equal(obs["policy"][:, :53], t[:, :53])
     assert torch.equal(obs["policy"][:, 53:], t[:, 223:])
@@ -98,7 +98,7 @@ def test_nan_state_resets_only_that_env(device):
     for e in (0, 1, 3):
         assert int(env.episode_length_buf[e]) == int(before[e]) + 1
     assert int(env.diverged_total) == count0 + 1
-    assert torch.isfinite(rew).all() and torch.isfinite(obs["teacher"]).all()
+    assert torch.isfinite(rew).all() and all(torch.isfinite(v).all() for v in obs.values())
     assert torch.isfinite(env.sim.joint_qd_all).all()
 
 
@@ -164,7 +164,40 @@ def test_cuda_graph_step_matches_eager_step():
         assert not d0.any() and not d1.any(), f"a standing robot was reset at step {k}"
         torch.testing.assert_close(r1, r0, rtol=1e-5, atol=1e-6)
         # contact forces are summed with atomics in a run-dependent order: agreement to float32 round-off, not bits
-        torch.testing.assert_close(o1["teacher"], o0["teacher"], rtol=1e-4, atol=1e-4)
+        for key in o0.keys():
+            torch.testing.assert_close(o1[key], o0[key], rtol=1e-4, atol=1e-4)
         for key, value in e0["log"].items():
             torch.testing.assert_close(e1["log"][key], value, rtol=1e-5, atol=1e-6)
     assert envs[1]._graphs.enabled and envs[1]._graphs.replays >= 10
+
+
+def test_nan_actions_are_not_applied_as_targets(device):
+    env = env_for(device)
+    actions = torch.zeros(4, 12, device=env.device)
+    actions[1, 3] = float("nan")
+    env.step(actions)
+    assert torch.isfinite(env.sim.joint_pos_target).all() and torch.isfinite(env.sim.torque).all()
+    assert torch.isfinite(env.actions).all()
+
+
+def test_goals_reached_frac_never_exceeds_one(device):
+    env = env_for(device)
+    env.cur_goal_idx.fill_(env.terrain.num_goals + 1)  # past the last waypoint (padding goals)
+    env._reset_envs(torch.ones(4, dtype=torch.bool, device=env.device), update_curriculum=True,
+                    fell=torch.zeros(4, dtype=torch.bool, device=env.device))
+    assert float(env.last_goals_frac.max()) == 1.0
+
+
+def test_step_returns_observations_that_stay_put_until_acted_on(device):
+    """rsl-rl keeps the obs of step t while stepping t+1: the tensors step() returned must not change then."""
+    env = env_for(device)
+    zero = torch.zeros(4, 12, device=env.device)
+    o1, *_ = env.step(zero)
+    snap = {k: v.clone() for k, v in o1.items()}
+    o2, *_ = env.step(0.2 * torch.ones(4, 12, device=env.device))
+    for key in snap:
+        assert torch.equal(o1[key], snap[key]), key
+    assert not torch.equal(o2["policy"], o1["policy"])
+    fresh = env.get_observations()
+    for key in fresh.keys():
+        assert torch.equal(fresh[key], o2[key]) and fresh[key].data_ptr() != o2[key].data_ptr()

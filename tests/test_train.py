@@ -33,11 +33,16 @@ def test_train_writes_checkpoint_config_tensorboard_and_exports(run_dir):
     exported = run_dir / "exported"
     assert (exported / "policy.pt").is_file()
     spec = json.loads((exported / "policy_io.json").read_text())
-    assert spec["input_groups"] == ["policy", "scandots", "privileged"]
-    assert spec["input_sizes"] == [583, 132, 38] and spec["input_size"] == 753 and spec["num_actions"] == 12
+    assert spec["input_groups"] == ["policy", "scandots"]  # nothing privileged: what a robot has
+    assert spec["input_sizes"] == [583, 132] and spec["num_actions"] == 12
+    assert [i["name"] for i in spec["inputs"]] == ["policy", "scandots"]
     assert not [f for f in os.listdir(run_dir) if f.startswith(".export-") or f.startswith(".tmp_")]
+    assert not [f for f in os.listdir(exported) if f.startswith(".export-")]
+    assert (run_dir / "curve.png").is_file() and json.loads((run_dir / "curve.json").read_text())[0]["iteration"] == 0
     if importlib.util.find_spec("onnx") is not None:
-        assert (exported / "policy.onnx").is_file()
+        import onnx
+
+        onnx.checker.check_model(onnx.load(str(exported / "policy.onnx")))  # weights inline: loads on its own
 
 
 def test_exported_policy_matches_the_checkpoint(run_dir):
@@ -47,6 +52,7 @@ def test_exported_policy_matches_the_checkpoint(run_dir):
     spec = read_run_config(run_dir / "exported" / "policy.pt")
     from_jit = load_policy(run_dir / "exported" / "policy.pt", env, input_groups=spec["input_groups"])
     obs = env.get_observations()
+    obs["privileged"].normal_()  # the deployable policy reads nothing privileged
     a, b = from_ckpt(obs), from_jit(obs)
     assert a.shape == (4, 12) and torch.isfinite(a).all()
     torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
@@ -58,15 +64,68 @@ def test_resume_continues_the_iteration_count(run_dir, tmp_path):
                          "--resume", str(run_dir / "model_0.pt"), "--no-export", "--contact-path", "probes"])
     assert rc == 0
     assert read_run_config(tmp_path / "again" / "model_1.pt")["env"]["sim"]["contact_path"] == "probes"
-    assert (tmp_path / "again" / "model_1.pt").is_file()
-    assert torch.load(tmp_path / "again" / "model_1.pt", weights_only=False)["iter"] == 1
+    ckpt = torch.load(tmp_path / "again" / "model_1.pt", weights_only=True)
+    assert ckpt["iter"] == 1 and [c["iteration"] for c in ckpt["curve"]] == [0, 1]
 
 
-@pytest.mark.parametrize("bad", [["--num-envs", "0"], ["--max-iterations", "0"], ["--resume", "/no/such.pt"],
-                                 ["--device", "tpu"]])
-def test_train_bad_arguments_exit_2(bad, tmp_path, capsys):
-    assert train_cli.main([*ARGS, "--log-dir", str(tmp_path), *bad]) == 2
-    assert "error:" in capsys.readouterr().err
+def test_resume_without_run_name_goes_on_in_the_same_folder(run_dir, tmp_path):
+    import shutil
+
+    src = tmp_path / "piece"
+    shutil.copytree(run_dir, src)
+    rc = train_cli.main([*ARGS, "--max-iterations", "1", "--log-dir", str(tmp_path), "--resume",
+                         str(src / "model_0.pt"), "--no-export", "--max-minutes", "5"])
+    assert rc == 0 and (src / "model_1.pt").is_file()
+
+
+@pytest.mark.parametrize("bad,msg", [
+    (["--num-envs", "0"], "--num-envs"), (["--max-iterations", "0"], "--max-iterations"),
+    (["--resume", "/no/such.pt"], "does not exist"), (["--device", "tpu"], "--device"),
+    (["--save-interval", "0"], "--save-interval"), (["--save-interval", "-3"], "--save-interval"),
+    (["--max-minutes", "0"], "--max-minutes")])
+def test_train_bad_arguments_exit_2(bad, msg, tmp_path, capsys):
+    assert train_cli.main([*ARGS, "--log-dir", str(tmp_path / "logs"), *bad]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and msg in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "logs").exists() or not os.listdir(tmp_path / "logs")  # no empty run folder
+
+
+def test_bad_resume_files_are_refused_before_the_env_is_built(run_dir, tmp_path, capsys):
+    trunc = tmp_path / "trunc.pt"
+    trunc.write_bytes((run_dir / "model_0.pt").read_bytes()[:300])
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"weights": torch.zeros(3)}, foreign)
+    other = tmp_path / "other.pt"
+    ckpt = torch.load(run_dir / "model_0.pt", weights_only=True)
+    ckpt["meta"]["obs_layout"]["policy"] = 53 * 21
+    torch.save(ckpt, other)
+    logs = tmp_path / "logs"
+    for path, msg in ((trunc, "cannot be read"), (foreign, "not an xp_engine teacher checkpoint"),
+                      (other, "obs_layout")):
+        assert train_cli.main([*ARGS, "--log-dir", str(logs), "--resume", str(path), "--run-name", "x"]) == 2
+        err = capsys.readouterr().err
+        assert "--resume" in err and msg in err, err
+    assert not (logs / "x").exists()
+
+
+def test_existing_run_name_and_unwritable_log_dir_are_refused(run_dir, tmp_path, capsys):
+    before = sorted(os.listdir(run_dir))
+    assert train_cli.main([*ARGS, "--log-dir", str(run_dir.parent), "--run-name", run_dir.name]) == 2
+    assert "exists already" in capsys.readouterr().err
+    assert sorted(os.listdir(run_dir)) == before
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert train_cli.main([*ARGS, "--log-dir", str(blocker / "logs")]) == 2
+    assert "--log-dir" in capsys.readouterr().err
+
+
+def test_a_crashed_runs_temp_files_are_removed_at_the_next_start(tmp_path):
+    logs = tmp_path / "logs"
+    (logs / "crashed" / ".export-abc").mkdir(parents=True)
+    (logs / "crashed" / ".tmp_xyz.pt").write_bytes(b"partial")
+    assert train_cli.main([*ARGS, "--log-dir", str(logs), "--run-name", "next", "--max-iterations", "1",
+                           "--no-export"]) == 0
+    assert os.listdir(logs / "crashed") == []
 
 
 def test_play_checkpoint_prints_stats_and_writes_usd(run_dir, tmp_path, capsys):
@@ -127,5 +186,5 @@ def test_atomic_save_keeps_the_old_file_on_failure(tmp_path):
 
     with pytest.raises(RuntimeError):
         atomic_torch_save({"b": Unpicklable()}, str(path))
-    assert torch.load(path) == {"a": 1}
+    assert torch.load(path, weights_only=True) == {"a": 1}
     assert os.listdir(tmp_path) == ["model.pt"]

@@ -1,20 +1,25 @@
-"""Train a parkour policy with rsl-rl PPO on the xp_engine env.
+"""Train the Extreme Parkour teacher: rsl-rl PPO with ROA and the velocity estimator on the xp_engine env.
 
     python -m xp_engine.train                      # embedded default: tiny smoke run on a CPU, full teacher on a GPU
-    python -m xp_engine.train --task parkour_teacher --num-envs 4096 --max-iterations 15000
-    python -m xp_engine.train --resume logs/xp_engine/<run>/model_500.pt
+    python -m xp_engine.train --task parkour_teacher --num-envs 4096 --max-minutes 20
+    python -m xp_engine.train --resume logs/xp_engine/<run>/model_500.pt --max-minutes 9   # next piece, same folder
 
-Today this is plain rsl-rl PPO on the full parkour env (proprio + history, scandots and privileged state as actor
-inputs; ROA, the velocity estimator and the depth student come next). Logs and checkpoints go to
-``--log-dir/<run>`` (TensorBoard event files, ``model_<it>.pt`` written atomically, the resolved config), and the
-final policy is exported as TorchScript (``exported/policy.pt``) and ONNX (``exported/policy.onnx``).
+The teacher (``xp_engine/learning/teacher.py``) reads proprio + history, scandots and the privileged state; it
+learns a history encoder (ROA) and a velocity estimator so that its deployable form needs neither. Logs and
+checkpoints go to ``--log-dir/<run>``: TensorBoard event files, ``model_<it>.pt`` (written atomically; loads with
+``weights_only=True``), ``config.json``, ``curve.json`` / ``curve.png`` (reward, terrain level, goals, falls per
+iteration), and at the end the deployable policy in ``exported/`` (TorchScript ``policy.pt``, ``policy.onnx``,
+``policy_io.json``). ``--resume`` continues exactly: models, optimizers, iteration, ROA schedule, terrain levels,
+action-delay schedule and random streams.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import glob
 import os
+import shutil
 import sys
 import time
 
@@ -40,16 +45,62 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--task", choices=sorted(ENV_PRESETS), default=None, help="env preset (default: by device)")
     p.add_argument("--num-envs", type=int, default=None)
     p.add_argument("--max-iterations", type=int, default=None)
+    p.add_argument("--max-minutes", type=float, default=None,
+                   help="stop after the first iteration that ends past this many minutes (and checkpoint it)")
     p.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: CUDA when available)")
     p.add_argument("--contact-path", choices=("newton", "probes", "mujoco"), default=None,
                    help="terrain contacts (SimCfg.contact_path; default: the preset's, probes)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--log-dir", default="logs/xp_engine")
-    p.add_argument("--run-name", default=None)
-    p.add_argument("--resume", default=None, metavar="CKPT", help="checkpoint to continue from (model_<it>.pt)")
-    p.add_argument("--save-interval", type=int, default=None)
+    p.add_argument("--run-name", default=None, help="run folder name (default: date_task; must not exist yet)")
+    p.add_argument("--resume", default=None, metavar="CKPT",
+                   help="checkpoint to continue from (model_<it>.pt); without --run-name the run goes on in its folder")
+    p.add_argument("--save-interval", type=int, default=None, help="iterations between checkpoints (default 100)")
+    p.add_argument("--obs-normalization", choices=("on", "off"), default=None,
+                   help="empirical observation normalization (default on; the reference has none)")
+    p.add_argument("--mixed-precision", action="store_true", help="bf16 autocast in the PPO update")
+    p.add_argument("--compile", default=None, choices=("default", "max-autotune-no-cudagraphs"),
+                   help="torch.compile the actor and critic")
     p.add_argument("--no-export", action="store_true", help="skip the TorchScript/ONNX export at the end")
     return p.parse_args(argv)
+
+
+def _fail(msg: str) -> int:
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+def sweep_stale_files(log_dir: str) -> int:
+    """Remove temp files and export scratch folders that a crashed run left in ``log_dir``'s run folders; returns
+    how many were removed."""
+    removed = 0
+    for pattern in (".tmp_*", ".export-*", "exported/.export-*"):
+        for path in glob.glob(os.path.join(log_dir, "*", pattern)):
+            if os.path.isdir(path):
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                os.remove(path)
+            removed += 1
+    return removed
+
+
+def _writable_dir(path: str) -> str | None:
+    """None when ``path`` exists or can be made and is writable, else the reason."""
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as err:
+        return f"cannot create it ({err.strerror})"
+    if not os.access(path, os.W_OK | os.X_OK):
+        return "it is not writable"
+    return None
+
+
+def expected_obs_layout(env_cfg) -> dict[str, int]:
+    """The observation groups' widths of ``env_cfg``'s env, without building it."""
+    from xp_engine.task import observations as O
+
+    return {"policy": O.PROPRIO_DIM * (env_cfg.task.history_len + 1), "scandots": O.SCANDOT_DIM,
+            "privileged": O.PRIV_EXPLICIT_DIM + O.PRIV_LATENT_DIM}
 
 
 def main(argv=None) -> int:
@@ -59,29 +110,30 @@ def main(argv=None) -> int:
     try:
         device = resolve_device(args.device)
     except ValueError as err:
-        print(f"error: --device: {err}", file=sys.stderr)
-        return 2
+        return _fail(f"--device: {err}")
     task, num_envs, iters = default_task_for(device)
     task = args.task or task
     num_envs = args.num_envs if args.num_envs is not None else num_envs
     iters = args.max_iterations if args.max_iterations is not None else iters
     if num_envs < 1:
-        print("error: --num-envs must be >= 1", file=sys.stderr)
-        return 2
+        return _fail(f"--num-envs must be >= 1, got {num_envs}")
     if iters < 1:
-        print("error: --max-iterations must be >= 1", file=sys.stderr)
-        return 2
-    if args.resume and not os.path.isfile(args.resume):
-        print(f"error: --resume: checkpoint {args.resume!r} does not exist", file=sys.stderr)
-        return 2
+        return _fail(f"--max-iterations must be >= 1, got {iters}")
+    if args.max_minutes is not None and not args.max_minutes > 0:
+        return _fail(f"--max-minutes must be > 0, got {args.max_minutes}")
+    if args.save_interval is not None and args.save_interval < 1:
+        return _fail(f"--save-interval must be >= 1 (iterations between checkpoints), got {args.save_interval}")
+    why = _writable_dir(args.log_dir)
+    if why:
+        return _fail(f"--log-dir {args.log_dir!r}: {why}")
 
     import torch
 
-    from xp_engine.learning.ppo import PPOCfg, make_runner
-    from xp_engine.task.env import ParkourEnv
+    from xp_engine.learning.policy_io import RUN_CONFIG_FILE, write_json_atomic
+    from xp_engine.learning.ppo import PPOCfg
+    from xp_engine.learning.runner import check_checkpoint, checkpoint_meta, read_checkpoint
     from xp_engine.task.env_cfg import ENV_PRESETS
 
-    torch.manual_seed(args.seed)
     env_cfg = dataclasses.replace(ENV_PRESETS[task](num_envs=num_envs, device=device), seed=args.seed)
     if args.contact_path:
         env_cfg = dataclasses.replace(env_cfg, sim=dataclasses.replace(env_cfg.sim, contact_path=args.contact_path))
@@ -90,76 +142,80 @@ def main(argv=None) -> int:
         ppo_cfg = ppo_cfg.replace(actor_obs_groups=("policy", "privileged"))
     if args.save_interval:
         ppo_cfg = ppo_cfg.replace(save_interval=args.save_interval)
-    run = args.run_name or time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{task}"
-    log_dir = os.path.join(args.log_dir, run)
-    os.makedirs(log_dir, exist_ok=True)
-    from xp_engine.learning.policy_io import RUN_CONFIG_FILE, write_json_atomic
+    if args.obs_normalization:
+        ppo_cfg = ppo_cfg.replace(obs_normalization=args.obs_normalization == "on")
+    if args.mixed_precision:
+        ppo_cfg = ppo_cfg.replace(use_mixed_precision=True)
+    if args.compile:
+        ppo_cfg = ppo_cfg.replace(torch_compile_mode=args.compile)
+    meta = checkpoint_meta(expected_obs_layout(env_cfg), ppo_cfg, task)
 
+    # Everything a user can get wrong is checked before the env is built and before any folder is made.
+    if args.resume:
+        try:
+            check_checkpoint(read_checkpoint(args.resume), meta, args.resume)
+        except ValueError as err:
+            return _fail(f"--resume: {err}")
+    if args.run_name is not None and (not args.run_name or os.sep in args.run_name or args.run_name in (".", "..")):
+        return _fail(f"--run-name must be a plain folder name, got {args.run_name!r}")
+    if args.run_name is None and args.resume:
+        log_dir = os.path.dirname(os.path.abspath(args.resume))
+    else:
+        run = args.run_name or time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{task}"
+        log_dir = os.path.join(args.log_dir, run)
+        if os.path.exists(log_dir):
+            return _fail(f"--run-name: run folder {log_dir!r} exists already; pick another name, or --resume one of "
+                         "its checkpoints to continue it")
+    removed = sweep_stale_files(args.log_dir)
+    if removed:
+        print(f"[xp_engine.train] removed {removed} temp file(s) a crashed run left in {args.log_dir}")
+
+    torch.manual_seed(args.seed)
+    if device.startswith("cuda") and ppo_cfg.tf32:
+        torch.backends.cuda.matmul.allow_tf32 = True
+        torch.backends.cudnn.allow_tf32 = True
+    os.makedirs(log_dir, exist_ok=True)
     write_json_atomic({"task": task, "env": env_cfg, "ppo": ppo_cfg, "args": vars(args)},
                       os.path.join(log_dir, RUN_CONFIG_FILE), default=_json_default)
-
     print(f"[xp_engine.train] task={task} num_envs={num_envs} iterations={iters} device={device} log_dir={log_dir}")
     t0 = time.perf_counter()
     if device.startswith("cuda"):
         print("[xp_engine.train] building the env; the first run on a machine compiles its CUDA kernels "
               "(about 2-3 min on an H100, cached afterwards)", flush=True)
+    from xp_engine.learning.runner import ParkourRunner
+    from xp_engine.task.env import ParkourEnv
+
     env = ParkourEnv(env_cfg)
     print(f"[xp_engine.train] env built in {time.perf_counter() - t0:.1f} s (map {env.terrain.heights_m.shape}, "
           f"{env.terrain.num_rows}x{env.terrain.num_cols} sub-terrains)")
-    runner = make_runner(env, ppo_cfg, log_dir=log_dir, device=str(env.device))
+    runner = ParkourRunner(env, ppo_cfg, log_dir=log_dir, device=str(env.device), meta=meta)
     if args.resume:
         runner.load(args.resume)
         # the checkpoint holds iteration `iter` completed: continue with the next one (rsl-rl would redo it)
         runner.current_learning_iteration += 1
         print(f"[xp_engine.train] resumed from {args.resume}: continuing at iteration "
-              f"{runner.current_learning_iteration}")
+              f"{runner.current_learning_iteration} (mean terrain level {float(env.terrain_levels.float().mean()):.2f})")
+    start_it = runner.current_learning_iteration
     t1 = time.perf_counter()
-    runner.learn(num_learning_iterations=iters, init_at_random_ep_len=True)
-    steps = iters * ppo_cfg.num_steps_per_env * num_envs
+    runner.learn(num_learning_iterations=iters, init_at_random_ep_len=not args.resume, max_minutes=args.max_minutes)
+    done = runner.current_learning_iteration - start_it + 1
+    steps = done * ppo_cfg.num_steps_per_env * num_envs
     dt = time.perf_counter() - t1
-    print(f"[xp_engine.train] {iters} iterations, {steps} env steps in {dt:.1f} s ({steps / dt:,.0f} env steps/s)")
+    last = runner.curve[-1] if runner.curve else {}
+    print(f"[xp_engine.train] {done} iterations, {steps} env steps in {dt:.1f} s ({steps / dt:,.0f} env steps/s); "
+          f"terrain level {last.get('terrain_level', float('nan')):.2f}, goals reached "
+          f"{last.get('goals_reached_frac', float('nan')):.2f}, falls {last.get('fell_frac', float('nan')):.2f}")
     if not args.no_export:
+        from xp_engine.learning.export import export_deployable
         from xp_engine.learning.policy_io import policy_io_spec
 
-        out = export_policy(runner, log_dir, io_spec=policy_io_spec(env, ppo_cfg, task))
-        print(f"[xp_engine.train] exported the policy to {out}")
-    print(f"[xp_engine.train] done: checkpoints and TensorBoard logs in {log_dir}")
+        out = export_deployable(runner.alg.get_policy(), os.path.join(log_dir, "exported"),
+                                io_spec=policy_io_spec(env, ppo_cfg, task))
+        if "onnx_error" in out:
+            print(f"[xp_engine.train] ONNX export failed ({out['onnx_error']}); TorchScript written")
+        print(f"[xp_engine.train] exported the deployable policy to {os.path.join(log_dir, 'exported')}")
+    print(f"[xp_engine.train] done: checkpoints, curve and TensorBoard logs in {log_dir}")
     return 0
-
-
-def export_policy(runner, log_dir: str, io_spec: dict | None = None) -> str:
-    """Write ``exported/policy.pt`` (TorchScript), ``exported/policy.onnx`` and, given ``io_spec``,
-    ``exported/policy_io.json`` (input groups and sizes, action scale, joint order) atomically: each file is written
-    into a scratch folder beside ``exported/`` and moved into place, so a failed export never leaves a partial
-    file under the final name. Returns the ``exported`` folder."""
-    import logging
-    import shutil
-    import tempfile
-    import warnings
-
-    out = os.path.join(log_dir, "exported")
-    os.makedirs(out, exist_ok=True)
-    scratch = tempfile.mkdtemp(prefix=".export-", dir=log_dir)
-    try:
-        runner.export_policy_to_jit(scratch, filename="policy.pt")
-        os.replace(os.path.join(scratch, "policy.pt"), os.path.join(out, "policy.pt"))
-        if io_spec is not None:
-            from xp_engine.learning.policy_io import POLICY_IO_FILE, write_json_atomic
-
-            write_json_atomic(io_spec, os.path.join(out, POLICY_IO_FILE))
-        try:
-            onnx_log = logging.getLogger("torch.onnx")
-            level, onnx_log.level = onnx_log.level, logging.ERROR
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                runner.export_policy_to_onnx(scratch, filename="policy.onnx")
-            onnx_log.setLevel(level)
-            os.replace(os.path.join(scratch, "policy.onnx"), os.path.join(out, "policy.onnx"))
-        except Exception as err:  # ONNX export needs onnx + onnxscript; TorchScript is always written
-            print(f"[xp_engine.train] ONNX export skipped: {err}")
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
-    return out
 
 
 if __name__ == "__main__":

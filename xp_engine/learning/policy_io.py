@@ -3,15 +3,13 @@
 Two policy files are understood:
 - an rsl-rl checkpoint ``model_<it>.pt`` in a run folder written by ``xp_engine.train`` (the run's
   ``config.json`` beside it names the task and the PPO settings);
-- an exported TorchScript ``exported/policy.pt``, whose input is the actor observation groups concatenated in
-  the order that ``exported/policy_io.json`` lists (the same file tells a robot-side deployment the sizes).
+- an exported TorchScript ``exported/policy.pt`` of the deployable teacher, ``forward(policy, scandots)``;
+  ``exported/policy_io.json`` beside it states the contract a robot-side deployment follows.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import io
 import json
 import os
 from collections.abc import Callable
@@ -29,14 +27,26 @@ Policy = Callable[[object], torch.Tensor]
 
 
 def policy_io_spec(env, ppo_cfg: PPOCfg, task: str) -> dict:
-    """What an exported policy reads and writes: groups in concatenation order with their sizes, and units."""
+    """The contract of the exported deployable policy: its inputs (names, sizes, layout, units), output, timing."""
     obs = env.get_observations()
-    groups = list(ppo_cfg.actor_obs_groups)
+    n_pol = int(obs["policy"].shape[-1])
+    n_scan = int(obs["scandots"].shape[-1]) if "scandots" in ppo_cfg.actor_obs_groups else 0
     return {
         "task": task,
-        "input_groups": groups,
-        "input_sizes": [int(obs[g].shape[-1]) for g in groups],
-        "input_size": int(sum(obs[g].shape[-1] for g in groups)),
+        "inputs": [
+            {"name": "policy", "shape": ["batch", n_pol],
+             "layout": "proprio (53) then history (10 x 53, oldest first, columns 6:8 zeroed)",
+             "proprio": "ang vel b x0.25 (3) | roll, pitch rad (2) | 0 | delta_yaw, delta_next_yaw rad (2) | 0, 0 | "
+                        "v_cmd m/s | parkour flag | flat flag | q - q_default rad (12) | qd x0.05 (12) | "
+                        "last action (12) | foot contact - 0.5 (4, FR FL RR RL)"},
+            {"name": "scandots", "shape": ["batch", n_scan],
+             "layout": "clip(base_z - 0.3 - h, -1, 1) m on the 12 x 11 yaw-aligned grid x in -0.45..1.20, "
+                       "y in -0.75..0.75 (0.15 m), index ix * 11 + iy"},
+        ],
+        "outputs": [{"name": "actions", "shape": ["batch", int(env.num_actions)]}],
+        "input_groups": ["policy", "scandots"],
+        "input_sizes": [n_pol, n_scan],
+        "runs_inside": ["estimator (base velocity)", "history encoder (latent)"],
         "num_actions": int(env.num_actions),
         "action_scale_rad": float(env.task_cfg.action_scale),
         "action_clip": float(env.task_cfg.action_clip),
@@ -86,42 +96,61 @@ def is_torchscript(path: str | os.PathLike) -> bool:
         return False
 
 
-def load_policy(path: str | os.PathLike, env, ppo_cfg: PPOCfg | None = None, input_groups=None) -> Policy:
+def build_actor(env, ppo_cfg: PPOCfg):
+    """A ``ParkourActor`` for ``env``'s observations with ``ppo_cfg``'s network (untrained)."""
+    from rsl_rl.utils import resolve_class
+
+    cls, cfg = resolve_class(ppo_cfg.actor_cfg())
+    obs = env.get_observations()
+    return cls(obs, {"actor": list(ppo_cfg.actor_obs_groups)}, "actor", env.num_actions, **cfg).to(env.device)
+
+
+def load_policy(path: str | os.PathLike, env, ppo_cfg: PPOCfg | None = None, input_groups=None,
+                mode: str = "deploy") -> Policy:
     """A deterministic policy on ``env.device`` from a checkpoint or a TorchScript export.
 
     Args:
-        path: ``model_<it>.pt`` (rsl-rl checkpoint) or ``exported/policy.pt`` (TorchScript).
-        env: The ``ParkourEnv`` the policy will act in (its observation groups must match the training's).
-        ppo_cfg: Network settings of the checkpoint (needed for a checkpoint; read from the run config by the
-            caller).
-        input_groups: Concatenation order of a TorchScript policy's input (``policy_io.json``).
+        path: ``model_<it>.pt`` (checkpoint) or ``exported/policy.pt`` (TorchScript of the deployable teacher).
+        env: The ``ParkourEnv`` the policy will act in.
+        ppo_cfg: Network settings of a checkpoint (the run's config.json).
+        input_groups: Input groups of a TorchScript policy (``policy_io.json``), default ["policy", "scandots"].
+        mode: For a checkpoint: ``deploy`` (history encoder + estimator: what the export runs) or ``privileged``
+            (privileged encoder + estimator: the actor as it acts in training).
     """
     path = str(path)
     if not os.path.isfile(path):
         raise ValueError(f"policy file {path!r} does not exist")
+    if mode not in ("deploy", "privileged"):
+        raise ValueError(f"load_policy: mode must be 'deploy' or 'privileged', got {mode!r}")
     dev = env.device
     if is_torchscript(path):
-        if not input_groups:
-            raise ValueError(f"{path!r} is a TorchScript policy: its input groups are needed ({POLICY_IO_FILE})")
         net = torch.jit.load(path, map_location=dev).eval()
-        groups = list(input_groups)
+        groups = list(input_groups or ["policy", "scandots"])
+        n = env.num_envs
 
         @torch.no_grad()
         def jit_policy(obs) -> torch.Tensor:
-            return net(torch.cat([obs[g] for g in groups], dim=-1))
+            scan = obs["scandots"] if "scandots" in groups else torch.zeros(n, 0, device=dev)
+            return net(obs["policy"], scan)
 
         return jit_policy
     if ppo_cfg is None:
-        raise ValueError(f"{path!r} is an rsl-rl checkpoint: its PPO settings are needed (run {RUN_CONFIG_FILE})")
-    from xp_engine.learning.ppo import make_runner
+        raise ValueError(f"{path!r} is a checkpoint: its PPO settings are needed (run {RUN_CONFIG_FILE})")
+    from xp_engine.learning.runner import read_checkpoint
 
-    with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the networks when it builds them
-        runner = make_runner(env, ppo_cfg, log_dir=None, device=str(dev))
-    runner.load(path, map_location=str(dev))
-    net = runner.get_inference_policy(device=str(dev))
+    ckpt = read_checkpoint(path, map_location=str(dev))
+    actor = build_actor(env, ppo_cfg)
+    try:
+        actor.load_state_dict(ckpt["actor_state_dict"], strict=True)
+    except RuntimeError as err:
+        raise ValueError(f"{path!r} holds another network than this run config describes: "
+                         f"{str(err).splitlines()[0]}") from None
+    actor.eval()
+    actor.hist_encoding = mode == "deploy"
+    actor.use_estimator = True
 
     @torch.no_grad()
     def policy(obs) -> torch.Tensor:
-        return net(obs)
+        return actor(obs)
 
     return policy

@@ -1,18 +1,23 @@
-"""Plain rsl-rl PPO on the parkour env (the full ROA teacher comes later): config, runner, atomic checkpoints."""
+"""The teacher's learning config (``PPOCfg``) and atomic file writes."""
 
 from __future__ import annotations
 
 import dataclasses
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import torch
 
 
 @dataclass(frozen=True, kw_only=True)
 class PPOCfg:
-    """rsl-rl 5.5.1 OnPolicyRunner settings; the reference PPO hyperparameters (extreme_parkour.md section 8)."""
+    """The teacher's learning settings: rsl-rl 5.5.1 OnPolicyRunner + ``ROAPPO`` + ``ParkourActor``.
+
+    PPO hyperparameters are the reference's (Cheng et al. 2023, https://github.com/chengxuxin/extreme-parkour:
+    lr 2e-4 adaptive at KL 0.01, clip 0.2, 5 epochs x 4 minibatches, gamma 0.99, lambda 0.95, entropy 0.01,
+    24 steps per env); the network and ROA fields are documented in ``teacher.py`` and ``roa.py``.
+    """
 
     num_steps_per_env: int = 24
     save_interval: int = 100
@@ -30,40 +35,68 @@ class PPOCfg:
     actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
     critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
     init_std: float = 1.0
+    obs_normalization: bool = True
+    """Empirical observation normalization of actor and critic inputs (the reference has none; docs/design.md)."""
     actor_obs_groups: tuple[str, ...] = ("policy", "scandots", "privileged")
-    critic_obs_groups: tuple[str, ...] = ("critic",)
+    critic_obs_groups: tuple[str, ...] = ("policy", "scandots", "privileged")
+    # ROA + estimator (roa.py)
+    priv_reg_coef_schedule: tuple[float, float, float, float] = (0.0, 0.1, 2000.0, 3000.0)
+    dagger_update_freq: int = 20
+    estimator_lr: float = 1.0e-4
+    history_lr: float = 2.0e-4
+    update_with_true_state: bool = False
+    # speed options (measured in benchmarks/RESULTS.md)
+    fused_optimizer: bool = True
+    use_mixed_precision: bool = False
+    torch_compile_mode: str | None = None
+    tf32: bool = True
+    """TF32 tensor-core matmuls on CUDA for the networks (the physics is Warp and unaffected)."""
     check_for_nan: bool = False
     """rsl-rl's per-step NaN check syncs with the host; the env already resets and counts diverged envs."""
     logger: str = "tensorboard"
-    extra: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("num_steps_per_env", "save_interval", "num_learning_epochs", "num_mini_batches"):
+        for name in ("num_steps_per_env", "save_interval", "num_learning_epochs", "num_mini_batches",
+                     "dagger_update_freq"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ValueError(f"PPOCfg.{name} must be an int >= 1, got {getattr(self, name)!r}")
         if self.schedule not in ("adaptive", "fixed"):
             raise ValueError(f"PPOCfg.schedule must be 'adaptive' or 'fixed', got {self.schedule!r}")
+        if len(self.priv_reg_coef_schedule) != 4:
+            raise ValueError("PPOCfg.priv_reg_coef_schedule must be (v0, v1, start, ramp), got "
+                             f"{self.priv_reg_coef_schedule!r}")
+        if self.torch_compile_mode not in (None, "default", "max-autotune-no-cudagraphs"):
+            raise ValueError("PPOCfg.torch_compile_mode must be None, 'default' or 'max-autotune-no-cudagraphs', got "
+                             f"{self.torch_compile_mode!r}")
+
+    def actor_cfg(self) -> dict:
+        """The rsl-rl model cfg of the actor (also the distillation teacher's, verbatim)."""
+        return {"class_name": "xp_engine.learning.teacher:ParkourActor", "hidden_dims": list(self.actor_hidden_dims),
+                "activation": "elu", "obs_normalization": self.obs_normalization,
+                "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std,
+                                     "std_type": "scalar"}}
 
     def to_rsl_rl(self) -> dict:
         """The train_cfg dict rsl-rl's OnPolicyRunner expects (a fresh dict each call)."""
         return {
             "num_steps_per_env": self.num_steps_per_env, "save_interval": self.save_interval, "run_name": "",
-            "check_for_nan": self.check_for_nan, "torch_compile_mode": None, "logger": self.logger,
+            "check_for_nan": self.check_for_nan, "torch_compile_mode": self.torch_compile_mode, "logger": self.logger,
             "obs_groups": {"actor": list(self.actor_obs_groups), "critic": list(self.critic_obs_groups)},
-            "algorithm": {"class_name": "PPO", "learning_rate": self.learning_rate,
+            "algorithm": {"class_name": "xp_engine.learning.roa:ROAPPO", "learning_rate": self.learning_rate,
                           "num_learning_epochs": self.num_learning_epochs, "num_mini_batches": self.num_mini_batches,
                           "clip_param": self.clip_param, "gamma": self.gamma, "lam": self.lam,
                           "value_loss_coef": self.value_loss_coef, "entropy_coef": self.entropy_coef,
                           "max_grad_norm": self.max_grad_norm, "optimizer": "adam", "use_clipped_value_loss": True,
                           "schedule": self.schedule, "desired_kl": self.desired_kl,
-                          "normalize_advantage_per_mini_batch": False, "rnd_cfg": None, "symmetry_cfg": None},
-            "actor": {"class_name": "MLPModel", "hidden_dims": list(self.actor_hidden_dims), "activation": "elu",
-                      "obs_normalization": True,
-                      "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std,
-                                           "std_type": "scalar"}},
+                          "normalize_advantage_per_mini_batch": False, "rnd_cfg": None, "symmetry_cfg": None,
+                          "use_mixed_precision": self.use_mixed_precision,
+                          "priv_reg_coef_schedule": list(self.priv_reg_coef_schedule),
+                          "dagger_update_freq": self.dagger_update_freq, "estimator_lr": self.estimator_lr,
+                          "history_lr": self.history_lr, "update_with_true_state": self.update_with_true_state,
+                          "fused_optimizer": self.fused_optimizer},
+            "actor": self.actor_cfg(),
             "critic": {"class_name": "MLPModel", "hidden_dims": list(self.critic_hidden_dims), "activation": "elu",
-                       "obs_normalization": True},
-            **self.extra,
+                       "obs_normalization": self.obs_normalization},
         }
 
     def replace(self, **kw) -> PPOCfg:
@@ -89,19 +122,3 @@ def atomic_write(path: str, write, suffix: str = "") -> None:
 def atomic_torch_save(obj, path: str) -> None:
     """torch.save through ``atomic_write``."""
     atomic_write(path, lambda tmp: torch.save(obj, tmp), suffix=".pt")
-
-
-def make_runner(env, cfg: PPOCfg, log_dir: str | None, device: str):
-    """An OnPolicyRunner whose checkpoints are written atomically."""
-    from rsl_rl.runners import OnPolicyRunner
-
-    class AtomicRunner(OnPolicyRunner):
-        def save(self, path: str, infos=None) -> None:
-            """OnPolicyRunner.save, written through a temp file and a rename."""
-            saved = self.alg.save()
-            saved["iter"] = self.current_learning_iteration
-            saved["infos"] = infos
-            atomic_torch_save(saved, path)
-            self.logger.save_model(path, self.current_learning_iteration)
-
-    return AtomicRunner(env, cfg.to_rsl_rl(), log_dir=log_dir, device=device)

@@ -7,8 +7,17 @@ Observation groups (TensorDict, batch [N]); the teacher layout follows the refer
 | ``policy``   | 583  | proprio (53) then history (10 x 53): what the deployed robot has          |
 | ``scandots`` | 132  | clip(base_z - 0.3 - h, -1, 1) on the 12 x 11 grid (yaw-aligned)            |
 | ``privileged`` | 38 | priv_explicit (9: 2 x base lin vel b, 6 zeros) then priv_latent (29)       |
-| ``teacher``  | 753  | [proprio 53 | scandots 132 | priv_explicit 9 | priv_latent 29 | history 530] |
-| ``critic``   | 753  | same tensor as ``teacher``                                                |
+
+The three groups are views of one [N, 753] tensor laid out [policy 583 | scandots 132 | privileged 38]; the actor
+and the critic both read all three (the reference's critic sees the same 753 values, ``obs_buf`` in the reference
+order [proprio 53 | scandots 132 | priv_explicit 9 | priv_latent 29 | history 530] stays available as
+``ParkourEnv.obs_buf``).
+
+What ``step()`` returns is the observation the next action is chosen from, and it stays untouched while that
+action is stepped: the env publishes each step's observations into one of two output buffers in turn (one copy
+kernel, outside the CUDA graphs), so rsl-rl, which keeps a reference at ``act()`` and copies it into storage after
+``env.step``, stores the observation the policy acted on. A tensor returned by ``step()`` is overwritten by the
+step after next; ``get_observations()`` returns fresh tensors.
 
 Proprio index 8 carries the handstand style weight W (0 or 1) when the task has the stylized reward (the reference
 keeps indices 8:10 zero). ``step()`` issues no host synchronization: resets are masks, Python branches read only
@@ -164,6 +173,16 @@ class ParkourEnv(VecEnv):
         self.layout = O.obs_layout(blind=False, history_len=tc.history_len)
         self.obs_buf = torch.zeros(n, self.layout.total, **f32)
         self.policy_buf = torch.zeros(n, O.PROPRIO_DIM * (tc.history_len + 1), **f32)
+        lay = self.layout
+        perm = torch.cat([torch.arange(lay.proprio.start, lay.proprio.stop), torch.arange(lay.history.start,
+                          lay.history.stop), torch.arange(lay.scandots.start, lay.scandots.stop),
+                          torch.arange(lay.priv_explicit.start, lay.priv_latent.stop)])
+        self._obs_perm = perm.to(dev)
+        """Column order of the published observations in ``obs_buf``: [policy | scandots | privileged]."""
+        self._obs_out = torch.zeros(2, n, lay.total, **f32)
+        """Two published observation buffers [2, N, 753], written in turn by ``step()`` (see the module doc)."""
+        self._obs_out_td = [self._group_views(self._obs_out[k]) for k in range(2)]
+        self._obs_out_k = 0
         self.rew_buf = torch.zeros(n, **f32)
         self.reward_terms = torch.zeros(n, NUM_REWARD_TERMS, **f32)
         self.episode_sums = torch.zeros(n, NUM_REWARD_TERMS, **f32)
@@ -174,7 +193,12 @@ class ParkourEnv(VecEnv):
         body_names = self.sim.body_names
         self.penalized_bodies = torch.tensor([("trunk" in b) or ("upper" in b) or ("lower" in b) for b in body_names],
                                              device=dev)
-        self._calf_rows = torch.tensor(self.sim.foot_bodies, device=dev)
+        """Bodies the collision term counts: trunk, thighs, calves (the reference's base, thigh, calf)."""
+        merged = [(f, b) for f, b in enumerate(self.sim.foot_bodies) if self.penalized_bodies[b]]
+        self._calf_rows = torch.tensor([b for _, b in merged], device=dev, dtype=torch.long)
+        """Penalized bodies that also carry a foot (toes merged into the calves): the collision term takes the foot's
+        force off them. Empty for the packaged A1, whose feet are their own bodies (as the reference's)."""
+        self._calf_feet = torch.tensor([f for f, _ in merged], device=dev, dtype=torch.long)
         self._handstand_dir = torch.tensor(tc.handstand_dir_w, **f32)
         self.rewards_cfg = tc.effective_rewards
         self._spawn_offset_w = torch.tensor([0.0, 0.0, self.sim.cfg.init_height_m], **f32)
@@ -196,12 +220,50 @@ class ParkourEnv(VecEnv):
     def episode_length_buf(self, value: torch.Tensor) -> None:
         self._episode_length.copy_(value)
 
+    OBS_GROUPS = ("policy", "scandots", "privileged")
+    """The observation groups, in the column order of the published [N, 753] tensor."""
+
+    def _group_views(self, flat: torch.Tensor) -> TensorDict:
+        """TensorDict of views of ``flat`` [N, 753] laid out [policy 583 | scandots 132 | privileged 38]."""
+        n_pol = self.policy_buf.shape[1]
+        n_scan = self.layout.scandots.stop - self.layout.scandots.start
+        return TensorDict({"policy": flat[:, :n_pol], "scandots": flat[:, n_pol: n_pol + n_scan],
+                           "privileged": flat[:, n_pol + n_scan:]}, batch_size=[self.num_envs])
+
     def get_observations(self) -> TensorDict:
-        """Current observation groups (views of fixed buffers)."""
-        lay = self.layout
-        priv = self.obs_buf[:, lay.priv_explicit.start: lay.priv_latent.stop]
-        return TensorDict({"policy": self.policy_buf, "scandots": self.obs_buf[:, lay.scandots], "privileged": priv,
-                           "teacher": self.obs_buf, "critic": self.obs_buf}, batch_size=[self.num_envs])
+        """Current observation groups as fresh tensors (no later step changes them)."""
+        return self._group_views(torch.index_select(self.obs_buf, 1, self._obs_perm))
+
+    def _publish_observations(self) -> TensorDict:
+        """Copy the current observations into the next of the two output buffers and return its views."""
+        k = self._obs_out_k = 1 - self._obs_out_k
+        torch.index_select(self.obs_buf, 1, self._obs_perm, out=self._obs_out[k])
+        return self._obs_out_td[k]
+
+    def state_dict(self) -> dict:
+        """What a resumed run needs to go on as if it had not stopped: the curriculum's terrain levels [N], the
+        step counter (action-delay schedule) and the env's random stream. Tensors on the CPU (checkpoint data)."""
+        return {"terrain_levels": self.terrain_levels.detach().cpu().clone(),
+                "common_step_counter": int(self.common_step_counter),
+                "generator_state": self.gen.get_state().cpu().clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore ``state_dict()`` and respawn every env on its restored level. A checkpoint of another env count
+        (another number of GPUs) gives env i the saved level of env i mod saved count."""
+        levels = torch.as_tensor(state["terrain_levels"], dtype=torch.long)
+        if levels.ndim != 1 or levels.numel() == 0:
+            raise ValueError(f"env state 'terrain_levels' must be a non-empty 1-D tensor, got shape "
+                             f"{tuple(levels.shape)}")
+        if int(levels.max()) >= self.num_levels or int(levels.min()) < 0:
+            raise ValueError(f"env state 'terrain_levels' holds levels outside 0..{self.num_levels - 1} "
+                             f"(this map has {self.num_levels} rows)")
+        idx = torch.arange(self.num_envs) % levels.numel()
+        self.terrain_levels.copy_(levels[idx].to(self.device))
+        self.common_step_counter = int(state["common_step_counter"])
+        if levels.numel() == self.num_envs:
+            self.gen.set_state(torch.as_tensor(state["generator_state"]).to(self.gen.get_state().device))
+        self._reset_envs(torch.ones(self.num_envs, dtype=torch.bool, device=self.device), update_curriculum=False)
+        self._compute_observations(force_refresh=True)
 
     def step(self, actions: torch.Tensor):
         """One policy step.
@@ -234,12 +296,13 @@ class ParkourEnv(VecEnv):
             reset, time_out, log_vec = self._step_post(*key)
         self.common_step_counter = counter
         self.extras = {"time_outs": time_out, "log": dict(zip(self._log_names, log_vec.unbind(0)))}
-        return self.get_observations(), self.rew_buf, reset, self.extras
+        return self._publish_observations(), self.rew_buf, reset, self.extras
 
     def _step_pre(self, actions: torch.Tensor, push_now: bool, refresh: bool) -> None:
         """Device work before the physics (eager or under capture): clip, delay, joint targets."""
         tc = self.task_cfg
-        clipped = torch.clamp(actions, -tc.action_clip, tc.action_clip)
+        # a NaN action (a diverged policy) is applied as 0, never as a NaN target/torque
+        clipped = torch.clamp(torch.nan_to_num(actions, nan=0.0), -tc.action_clip, tc.action_clip)
         self.delay.push(clipped)
         self.actions.copy_(self.delay.delayed(self._delay_steps))
         torch.add(self.default_dof_pos, self.actions, alpha=tc.action_scale, out=self.sim.joint_pos_target)
@@ -298,8 +361,10 @@ class ParkourEnv(VecEnv):
 
     def _compute_rewards(self, st: dict, target_yaw: torch.Tensor) -> None:
         tc, sim = self.task_cfg, self.sim
-        body_f = sim.body_force_w.clone()
-        body_f[:, self._calf_rows] -= sim.foot_force_w  # calf bodies carry the toe spheres: keep the shin's share
+        body_f = sim.body_force_w
+        if self._calf_rows.numel():  # a build-time constant: calves that carry the toes keep only the shin's share
+            body_f = body_f.clone()
+            body_f[:, self._calf_rows] -= sim.foot_force_w[:, self._calf_feet]
         inputs = RewardInputs(
             target_pos_rel_w=self._goal_step.target_pos_rel_w, target_yaw=target_yaw, yaw=st["yaw"], v_cmd=self.v_cmd,
             base_lin_vel_w=sim.root_lin_vel_w, base_lin_vel_b=st["lin_vel_b"], base_ang_vel_b=st["ang_vel_b"],
@@ -328,7 +393,7 @@ class ParkourEnv(VecEnv):
                                 generator=self.gen)
             self.terrain_levels.copy_(new)
             self.last_episode_sums.copy_(torch.where(m1, self.episode_sums, self.last_episode_sums))
-            goals_frac = self.cur_goal_idx.float() / float(self.terrain.num_goals - 1)
+            goals_frac = (self.cur_goal_idx.float() / float(self.terrain.num_goals - 1)).clamp_(0.0, 1.0)
             self.last_goals_frac.copy_(torch.where(mask, goals_frac, self.last_goals_frac))
             if fell is not None:
                 self.last_fell.copy_(torch.where(mask, fell.float(), self.last_fell))
