@@ -48,7 +48,7 @@ def load_eval_policy(path: str, env, run: dict):
     from xp_engine.learning.policy_io import is_torchscript, load_policy, ppo_cfg_from_dict
 
     ppo_cfg = None if is_torchscript(path) or "ppo" not in run else ppo_cfg_from_dict(run["ppo"])
-    return load_policy(path, env, ppo_cfg, input_groups=run.get("input_groups"))
+    return load_policy(path, env, ppo_cfg, input_groups=run.get("input_groups"), mode=run.get("mode", "deploy"))
 
 
 # ------------------------------------------------------------------------------------------------- helpers
@@ -102,17 +102,21 @@ def evaluate_policy(name: str, path: str, args, *, make_policy=None) -> dict:
     from xp_engine.evaluation.rollout import ProgressBar, run_course
     from xp_engine.task.env import ParkourEnv
 
+    mode = getattr(args, "mode", "deploy")
+    for suffix in ("@privileged", "@deploy"):
+        if path.endswith(suffix):
+            path, mode = path[: -len(suffix)], suffix[1:]
     if not Path(path).is_file():
         raise EvalError(f"policy file {path!r} does not exist")
     try:
-        run = read_policy_run(path)
+        run = {**read_policy_run(path), "mode": mode}
     except ValueError as err:
         raise EvalError(str(err)) from None
     task = args.task or run.get("task")
     if task is None:
         raise EvalError(f"{run.get('path', path)} names no task: pass --task")
     make_policy = make_policy or load_eval_policy
-    per_terrain, info = {}, {"checkpoint": str(path), "task": task}
+    per_terrain, info = {}, {"checkpoint": str(path), "task": task, "mode": mode}
     for terrain in args.terrains:
         cfg = env_cfg_for(task, run, args, args.seconds)
         course = build_course(terrain, cfg.terrain, difficulties=args.difficulties,
@@ -153,6 +157,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: CUDA when available)")
     p.add_argument("--out", default=None, help="output folder (default: logs/xp_engine/eval/<first policy name>)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--mode", choices=("deploy", "privileged"), default="deploy",
+                   help="a teacher checkpoint acts as deployed (history encoder + estimator, the default) or as in "
+                        "training (privileged encoder + estimator); a NAME=CKPT@privileged entry overrides it")
     return p.parse_args(argv)
 
 

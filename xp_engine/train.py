@@ -62,6 +62,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--compile", default=None, choices=("default", "max-autotune-no-cudagraphs"),
                    help="torch.compile the actor and critic")
     p.add_argument("--no-export", action="store_true", help="skip the TorchScript/ONNX export at the end")
+    p.add_argument("--student", action="store_true",
+                   help="distill a teacher (--teacher) into the depth student with DAgger instead of training PPO")
+    p.add_argument("--teacher", default=None, metavar="CKPT", help="teacher checkpoint for --student")
+    p.add_argument("--heading", choices=("mts", "mts-code", "both", "mask", "oracle"), default="mts",
+                   help="heading the student is fed (--student; default mts, the paper's)")
     return p.parse_args(argv)
 
 
@@ -105,6 +110,12 @@ def expected_obs_layout(env_cfg) -> dict[str, int]:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.student:
+        from xp_engine.learning.student_train import run_student
+
+        return run_student(args)
+    if args.teacher:
+        return _fail("--teacher is the checkpoint to distill: it needs --student")
     from xp_engine.sim.physics import resolve_device
 
     try:
@@ -202,6 +213,8 @@ def main(argv=None) -> int:
     steps = done * ppo_cfg.num_steps_per_env * num_envs
     dt = time.perf_counter() - t1
     last = runner.curve[-1] if runner.curve else {}
+    if device.startswith("cuda"):
+        print(f"[xp_engine.train] peak GPU memory (torch allocator) {torch.cuda.max_memory_allocated() / 2**30:.2f} GiB")
     print(f"[xp_engine.train] {done} iterations, {steps} env steps in {dt:.1f} s ({steps / dt:,.0f} env steps/s); "
           f"terrain level {last.get('terrain_level', float('nan')):.2f}, goals reached "
           f"{last.get('goals_reached_frac', float('nan')):.2f}, falls {last.get('fell_frac', float('nan')):.2f}")

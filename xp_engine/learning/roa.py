@@ -113,6 +113,13 @@ class ROAPPO(PPO):
     def priv_reg_coef(self) -> float:
         return priv_reg_coef(self.counter, self.priv_reg_coef_schedule)
 
+    def process_env_step(self, obs, rewards, dones, extras) -> None:
+        super().process_env_step(obs, rewards, dones, extras)
+        if self.storage.step == self.storage.num_transitions_per_env and torch.device(self.device).type == "cuda":
+            # one wait per iteration, after the last env step: the runner's collection time then includes the GPU
+            # work of the rollout instead of handing it to the update's time
+            torch.cuda.synchronize(self.device)
+
     def act(self, obs):
         self._raw_actor.hist_encoding = self.history_iteration
         self._raw_actor.use_estimator = True
