@@ -70,11 +70,6 @@ def parse_args(argv=None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def _fail(msg: str) -> int:
-    print(f"error: {msg}", file=sys.stderr)
-    return 2
-
-
 def sweep_stale_files(log_dir: str) -> int:
     """Remove temp files and export scratch folders that a crashed run left in ``log_dir``'s run folders; returns
     how many were removed."""
@@ -108,20 +103,41 @@ def expected_obs_layout(env_cfg) -> dict[str, int]:
             "privileged": O.PRIV_EXPLICIT_DIM + O.PRIV_LATENT_DIM}
 
 
+def distributed_rank() -> tuple[int, int, int]:
+    """(world size, global rank, local rank) from torchrun's environment (1, 0, 0 when not launched by it)."""
+    return int(os.getenv("WORLD_SIZE", "1")), int(os.getenv("RANK", "0")), int(os.getenv("LOCAL_RANK", "0"))
+
+
 def main(argv=None) -> int:
-    args = parse_args(argv)
+    return run_training(parse_args(argv))[0]
+
+
+def run_training(args: argparse.Namespace):
+    """The CLI's work; returns (exit code, the runner or None)."""
     if args.student:
         from xp_engine.learning.student_train import run_student
 
-        return run_student(args)
+        return run_student(args), None
+    rc, runner = _train_teacher(args)
+    return rc, runner
+
+
+def _train_teacher(args: argparse.Namespace):
+    def _fail(msg: str):
+        print(f"error: {msg}", file=sys.stderr)
+        return 2, None
+
     if args.teacher:
         return _fail("--teacher is the checkpoint to distill: it needs --student")
     from xp_engine.sim.physics import resolve_device
 
+    world, rank, local_rank = distributed_rank()
     try:
         device = resolve_device(args.device)
     except ValueError as err:
         return _fail(f"--device: {err}")
+    if world > 1 and device.startswith("cuda"):
+        device = f"cuda:{local_rank}"  # torchrun: one process per GPU
     task, num_envs, iters = default_task_for(device)
     task = args.task or task
     num_envs = args.num_envs if args.num_envs is not None else num_envs
@@ -145,7 +161,8 @@ def main(argv=None) -> int:
     from xp_engine.learning.runner import check_checkpoint, checkpoint_meta, read_checkpoint
     from xp_engine.task.env_cfg import ENV_PRESETS
 
-    env_cfg = dataclasses.replace(ENV_PRESETS[task](num_envs=num_envs, device=device), seed=args.seed)
+    seed = args.seed + 1000 * rank  # each rank its own envs, curriculum draws and exploration noise
+    env_cfg = dataclasses.replace(ENV_PRESETS[task](num_envs=num_envs, device=device), seed=seed)
     if args.contact_path:
         env_cfg = dataclasses.replace(env_cfg, sim=dataclasses.replace(env_cfg.sim, contact_path=args.contact_path))
     ppo_cfg = PPOCfg()
@@ -174,21 +191,24 @@ def main(argv=None) -> int:
     else:
         run = args.run_name or time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{task}"
         log_dir = os.path.join(args.log_dir, run)
-        if os.path.exists(log_dir):
+        if rank == 0 and os.path.exists(log_dir):
             return _fail(f"--run-name: run folder {log_dir!r} exists already; pick another name, or --resume one of "
                          "its checkpoints to continue it")
-    removed = sweep_stale_files(args.log_dir)
+    removed = sweep_stale_files(args.log_dir) if rank == 0 else 0
     if removed:
         print(f"[xp_engine.train] removed {removed} temp file(s) a crashed run left in {args.log_dir}")
 
-    torch.manual_seed(args.seed)
+    torch.manual_seed(seed)
     if device.startswith("cuda") and ppo_cfg.tf32:
         torch.backends.cuda.matmul.allow_tf32 = True
         torch.backends.cudnn.allow_tf32 = True
-    os.makedirs(log_dir, exist_ok=True)
-    write_json_atomic({"task": task, "env": env_cfg, "ppo": ppo_cfg, "args": vars(args)},
-                      os.path.join(log_dir, RUN_CONFIG_FILE), default=_json_default)
-    print(f"[xp_engine.train] task={task} num_envs={num_envs} iterations={iters} device={device} log_dir={log_dir}")
+    if rank == 0:  # only rank 0 writes: config, TensorBoard, checkpoints, curve, exports
+        os.makedirs(log_dir, exist_ok=True)
+        write_json_atomic({"task": task, "env": env_cfg, "ppo": ppo_cfg, "args": vars(args), "world_size": world},
+                          os.path.join(log_dir, RUN_CONFIG_FILE), default=_json_default)
+    ranks = f" rank={rank}/{world}" if world > 1 else ""
+    print(f"[xp_engine.train] task={task} num_envs={num_envs} iterations={iters} device={device}{ranks} "
+          f"log_dir={log_dir}")
     t0 = time.perf_counter()
     if device.startswith("cuda"):
         print("[xp_engine.train] building the env; the first run on a machine compiles its CUDA kernels "
@@ -199,7 +219,7 @@ def main(argv=None) -> int:
     env = ParkourEnv(env_cfg)
     print(f"[xp_engine.train] env built in {time.perf_counter() - t0:.1f} s (map {env.terrain.heights_m.shape}, "
           f"{env.terrain.num_rows}x{env.terrain.num_cols} sub-terrains)")
-    runner = ParkourRunner(env, ppo_cfg, log_dir=log_dir, device=str(env.device), meta=meta)
+    runner = ParkourRunner(env, ppo_cfg, log_dir=log_dir if rank == 0 else None, device=str(env.device), meta=meta)
     if args.resume:
         runner.load(args.resume)
         # the checkpoint holds iteration `iter` completed: continue with the next one (rsl-rl would redo it)
@@ -210,7 +230,7 @@ def main(argv=None) -> int:
     t1 = time.perf_counter()
     runner.learn(num_learning_iterations=iters, init_at_random_ep_len=not args.resume, max_minutes=args.max_minutes)
     done = runner.current_learning_iteration - start_it + 1
-    steps = done * ppo_cfg.num_steps_per_env * num_envs
+    steps = done * ppo_cfg.num_steps_per_env * num_envs * world
     dt = time.perf_counter() - t1
     last = runner.curve[-1] if runner.curve else {}
     if device.startswith("cuda"):
@@ -218,7 +238,7 @@ def main(argv=None) -> int:
     print(f"[xp_engine.train] {done} iterations, {steps} env steps in {dt:.1f} s ({steps / dt:,.0f} env steps/s); "
           f"terrain level {last.get('terrain_level', float('nan')):.2f}, goals reached "
           f"{last.get('goals_reached_frac', float('nan')):.2f}, falls {last.get('fell_frac', float('nan')):.2f}")
-    if not args.no_export:
+    if not args.no_export and rank == 0:
         from xp_engine.learning.export import export_deployable
         from xp_engine.learning.policy_io import policy_io_spec
 
@@ -228,7 +248,7 @@ def main(argv=None) -> int:
             print(f"[xp_engine.train] ONNX export failed ({out['onnx_error']}); TorchScript written")
         print(f"[xp_engine.train] exported the deployable policy to {os.path.join(log_dir, 'exported')}")
     print(f"[xp_engine.train] done: checkpoints, curve and TensorBoard logs in {log_dir}")
-    return 0
+    return 0, runner
 
 
 if __name__ == "__main__":

@@ -129,7 +129,7 @@ class ParkourRunner(OnPolicyRunner):
                 "diverged_envs": float(env.diverged_total), "overflow_substeps": float(env.sim.overflow_count.sum()),
                 "collect_s": float(kw["collect_time"]), "update_s": float(kw["learn_time"]),
                 "wall_s": time.perf_counter() - self._t_start + self._wall_before})
-            if self._deadline is not None and time.perf_counter() > self._deadline:
+            if self._deadline is not None and self._past_deadline():
                 raise _Deadline()
 
         lg.process_env_step = process_env_step
@@ -137,6 +137,31 @@ class ParkourRunner(OnPolicyRunner):
         self._deadline = None
         self._t_start = time.perf_counter()
         self._wall_before = 0.0
+
+    def _configure_multi_gpu(self) -> None:
+        """rsl-rl's torchrun set-up (NCCL, one process per GPU, device cuda:LOCAL_RANK); on the CPU the same with
+        the gloo backend (tests and CPU clusters)."""
+        if int(os.getenv("WORLD_SIZE", "1")) > 1 and torch.device(self.device).type == "cpu":
+            self.gpu_world_size = int(os.environ["WORLD_SIZE"])
+            self.gpu_local_rank = int(os.getenv("LOCAL_RANK", "0"))
+            self.gpu_global_rank = int(os.getenv("RANK", "0"))
+            self.is_distributed = True
+            self.cfg["multi_gpu"] = {"global_rank": self.gpu_global_rank, "local_rank": self.gpu_local_rank,
+                                     "world_size": self.gpu_world_size}
+            if not torch.distributed.is_initialized():
+                torch.distributed.init_process_group(backend="gloo", rank=self.gpu_global_rank,
+                                                     world_size=self.gpu_world_size)
+            return
+        super()._configure_multi_gpu()
+
+    def _past_deadline(self) -> bool:
+        """Whether the time limit has passed, as rank 0 sees it (all ranks stop at the same iteration)."""
+        late = self._deadline is not None and time.perf_counter() > self._deadline
+        if self.is_distributed:
+            flag = torch.tensor([1.0 if late else 0.0], device=self.device)
+            torch.distributed.broadcast(flag, src=0)
+            late = bool(flag.item() > 0)
+        return late
 
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False,
               max_minutes: float | None = None) -> None:
@@ -179,8 +204,10 @@ class ParkourRunner(OnPolicyRunner):
         check_checkpoint(ckpt, self.meta, path)
         if self.alg.load(ckpt, load_cfg, strict):
             self.current_learning_iteration = int(ckpt["iter"])
-        self.env.load_state_dict(ckpt["env_state"])
-        rng = ckpt.get("rng_state", {})
+        # with several ranks every rank keeps its own random streams (seeded per rank): restoring rank 0's
+        # everywhere would make the ranks' rollouts identical
+        self.env.load_state_dict(ckpt["env_state"], restore_rng=not self.is_distributed)
+        rng = ckpt.get("rng_state", {}) if not self.is_distributed else {}
         if "torch" in rng:
             torch.set_rng_state(rng["torch"].cpu())
         if "cuda" in rng and torch.cuda.is_available() and len(rng["cuda"]) == torch.cuda.device_count():
