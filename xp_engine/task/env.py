@@ -247,7 +247,7 @@ class ParkourEnv(VecEnv):
                 "common_step_counter": int(self.common_step_counter),
                 "generator_state": self.gen.get_state().cpu().clone()}
 
-    def load_state_dict(self, state: dict) -> None:
+    def load_state_dict(self, state: dict, restore_rng: bool = True) -> None:
         """Restore ``state_dict()`` and respawn every env on its restored level. A checkpoint of another env count
         (another number of GPUs) gives env i the saved level of env i mod saved count."""
         levels = torch.as_tensor(state["terrain_levels"], dtype=torch.long)
@@ -260,7 +260,7 @@ class ParkourEnv(VecEnv):
         idx = torch.arange(self.num_envs) % levels.numel()
         self.terrain_levels.copy_(levels[idx].to(self.device))
         self.common_step_counter = int(state["common_step_counter"])
-        if levels.numel() == self.num_envs:
+        if restore_rng and levels.numel() == self.num_envs:
             self.gen.set_state(torch.as_tensor(state["generator_state"]).to(self.gen.get_state().device))
         self._reset_envs(torch.ones(self.num_envs, dtype=torch.bool, device=self.device), update_curriculum=False)
         self._compute_observations(force_refresh=True)
