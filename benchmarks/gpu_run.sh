@@ -67,6 +67,20 @@ for spec in "$@"; do
     alltests) $T $PY -m pytest -q tests -p no:cacheprovider 2>&1 | tail -30 | tee "$OUT/tests_all.txt" ;;
     kernels) $T $PY benchmarks/kernels.py --device cuda:0 --out "$OUT/kernels.json" 2>&1 | tail -12 ;;
     depth) $T $PY benchmarks/depth.py --device cuda:0 --out "$OUT/depth.json" 2>&1 | tail -12 ;;
+    teacher)  # one piece of the from-scratch teacher run: starts it, or resumes its newest checkpoint (RUNS, MINUTES)
+      RUNS=${RUNS:-/tmp/xp_runs}; last=$(ls -t "$RUNS"/teacher/model_*.pt 2>/dev/null | head -1)
+      if [ -n "$last" ]; then a=(--resume "$last"); else a=(--log-dir "$RUNS" --run-name teacher); fi
+      $T $PY -m xp_engine.train --task parkour_teacher --num-envs ${TEACHER_ENVS:-4096} --max-minutes ${MINUTES:-8} \
+        "${a[@]}" ${TRAIN_ARGS:-} 2>&1 | grep -vE "^\s*$|Warning|CollisionPipeline" | grep -E "xp_engine|Learning iteration|Mean reward|terrain_level|goals_reached|fell_frac|diverged|overflow|Collection|Iteration time|Traceback|Error|error" | tail -60 | tee -a "$OUT/teacher_log.txt"
+      d="$RUNS/teacher"; cp "$d"/curve.png "$d"/curve.json "$d"/config.json "$OUT"/ 2>/dev/null
+      cp "$(ls -t "$d"/model_*.pt | head -1)" "$OUT"/ 2>/dev/null
+      [ -d "$d/exported" ] && tar -C "$d" -cf "$OUT/exported.tar" exported ;;
+    eval_teacher)  # the teacher as trained (privileged encoder) vs deployable (history encoder + estimator)
+      RUNS=${RUNS:-/tmp/xp_runs}; last=$(ls -t "$RUNS"/teacher/model_*.pt | head -1)
+      $T $PY -m xp_engine.evaluate --compare "privileged=$last@privileged" "deployable=$last@deploy" \
+        --num-envs ${EVAL_ENVS:-256} --seconds ${EVAL_SECONDS:-30} --out "$OUT/eval_teacher" --quiet 2>&1 | tail -40 ;;
+    trainbench) $T $PY benchmarks/train.py --device cuda:0 --num-envs 4096 --iterations ${BENCH_ITERS:-20} --warmup 5 \
+      --variants ${BENCH_VARIANTS:-base no_tf32 no_fused bf16} --out "$OUT/train_bench.json" 2>&1 | grep '^{' ;;
     train) $T $PY -m xp_engine.train --max-iterations ${TRAIN_ITERS:-30} --log-dir "$OUT/logs" --run-name gpu --no-export ${TRAIN_ARGS:-} 2>&1 | grep -E "xp_engine|Mean reward|terrain_level|steps/s|Iteration time|Computation|Total" | tail -40 ;;
     *) echo "unknown stage $stage" ;;
   esac
