@@ -1,5 +1,7 @@
 """Physics core: the packaged A1, standing, masked resets, zero-copy views, torque limits, bad input."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -8,10 +10,18 @@ import warp as wp
 from xp_engine.sim import SimCfg
 from xp_engine.sim import kernels as K
 from xp_engine.sim.physics import PhysicsCore, resolve_device
-from xp_engine.sim.robot import a1_urdf_path
+from xp_engine.sim.robot import (
+    CALF_BODIES,
+    CALF_FOOT_OFFSET_M,
+    FOOT_BODIES,
+    JOINT_NAMES,
+    LEG_NAMES,
+    TRUNK_BODY,
+    a1_urdf_path,
+)
 from xp_engine.terrain.map import TerrainMap, flat_map
 
-# a1.md: trunk 4.713 + imu 0.001 + 4 legs x (hip 0.696 + shoulder 0.001 + thigh 1.013 + calf 0.166 + toe 0.06)
+# Published A1 masses: trunk 4.713 + imu 0.001 + 4 legs x (hip 0.696 + shoulder 0.001 + thigh 1.013 + calf 0.166 + toe 0.06)
 A1_MASS_KG = 4.713 + 0.001 + 4 * (0.696 + 0.001 + 1.013 + 0.166 + 0.06)
 
 _CORES = {}
@@ -32,32 +42,116 @@ def core_for(device, pd_mode="torque"):
 
 def test_packaged_a1_mass_and_leg_geometry(device):
     core = core_for(device)
-    assert core.num_joints == 12 and core.bodies_per_env == 13
-    assert abs(core.total_mass_kg - A1_MASS_KG) < 0.01 * A1_MASS_KG
+    assert core.num_joints == 12 and core.bodies_per_env == 17  # trunk + 4 x (hip, thigh, calf, toe)
+    assert core.joint_names == list(JOINT_NAMES)
+    assert abs(core.total_mass_kg - A1_MASS_KG) < 1e-4
     # Straight leg (all joints 0): the foot is 0.2 + 0.2 m below the thigh joint, which sits at hip height.
     core.reset_joint_pos[:] = 0.0
     core.reset_mask[:] = True
     core.reset()
     body = core.body_pose_w[0]
-    for leg, calf in enumerate((3, 6, 9, 12)):
+    for leg, calf in enumerate(CALF_BODIES):
         thigh_z = body[calf - 1, 2]
         foot_z = core.foot_pos_w[0, leg, 2]
         assert abs(float(thigh_z - foot_z) - 0.4) < 1e-4
+        torch.testing.assert_close(core.foot_pos_w[0, leg], body[FOOT_BODIES[leg], :3])  # the toe body's origin
     core.reset_joint_pos[:] = torch.tensor(core.cfg.default_joint_pos_rad)
 
 
-def test_hip_cylinders_collide_as_capsules_by_default():
-    """The reference's replace_cylinder_with_capsule: the A1's 8 hip/shoulder cylinders become capsules with the
-    same radius and half-height; SimCfg(cylinders_as_capsules=False) keeps the file's cylinders."""
+def test_collider_set_is_the_reference_a1():
+    """The reference's a1.urdf (extreme-parkour legged_gym/resources/robots/a1/urdf/a1.urdf): trunk box 0.38 x 0.194 x
+    0.114 m at (0.1, 0, 0), no hip / shoulder / IMU colliders, thigh and calf boxes, and each foot its own body: a
+    0.02 m sphere of 0.06 kg fixed 0.2 m below the calf joint."""
     import newton
 
     core = core_for("cpu")
+    s, b = core.shapes_per_env, core.bodies_per_env
+    kinds = core.model.shape_type.numpy()[:s]
+    body = core.model.shape_body.numpy()[:s]
+    half = core.model.shape_scale.numpy()[:s]
+    xform = core.model.shape_transform.numpy()[:s]
+    mass = core.model.body_mass.numpy()[:b]
+    names = core.body_names
+    assert s == 13
+    trunk = np.flatnonzero(body == TRUNK_BODY)
+    assert len(trunk) == 1 and kinds[trunk[0]] == int(newton.GeoType.BOX)
+    np.testing.assert_allclose(half[trunk[0]], (0.19, 0.097, 0.057), atol=1e-7)  # half extents
+    np.testing.assert_allclose(xform[trunk[0], :3], (0.1, 0.0, 0.0), atol=1e-7)  # front face 0.29 m ahead
+    for leg in range(4):
+        calf, toe = CALF_BODIES[leg], FOOT_BODIES[leg]
+        hip, thigh = calf - 2, calf - 1
+        assert names[hip].endswith("_hip") and names[toe].endswith("_toe")
+        assert not np.any(body == hip)  # no hip or shoulder collider
+        for link, size in ((thigh, (0.1, 0.01225, 0.017)), (calf, (0.1, 0.008, 0.008))):
+            (k,) = np.flatnonzero(body == link)
+            assert kinds[k] == int(newton.GeoType.BOX)
+            np.testing.assert_allclose(half[k], size, atol=1e-7)
+            np.testing.assert_allclose(xform[k, :3], (0.0, 0.0, -0.1), atol=1e-7)
+        (k,) = np.flatnonzero(body == toe)
+        assert kinds[k] == int(newton.GeoType.SPHERE) and abs(half[k, 0] - 0.02) < 1e-7
+        np.testing.assert_allclose(xform[k, :3], 0.0, atol=1e-7)
+        assert abs(mass[toe] - 0.06) < 1e-7 and abs(mass[calf] - 0.166) < 1e-7  # the toe is not merged
+        assert abs(mass[hip] - 0.697) < 1e-6  # hip 0.696 + the merged 1 g shoulder link
+    assert abs(mass[TRUNK_BODY] - 4.714) < 1e-6  # trunk + the merged 1 g IMU link
+    # the toe rides 0.2 m below the calf joint, fixed (it moves with the calf)
+    core.reset_joint_pos[:] = torch.tensor([0.3, 0.9, -1.8] * 4)
+    core.reset_mask[:] = True
+    core.reset()
+    pose = core.body_pose_w[0].numpy().astype(np.float64)
+    for leg in range(4):
+        c, t = pose[CALF_BODIES[leg]], pose[FOOT_BODIES[leg]]
+        qx, qy, qz, qw = c[3:]
+        u = np.array([qx, qy, qz])
+        v = np.array([0.0, 0.0, -0.2])
+        rotated = v + 2 * qw * np.cross(u, v) + 2 * np.cross(u, np.cross(u, v))
+        np.testing.assert_allclose(t[:3], c[:3] + rotated, atol=1e-5)
+        np.testing.assert_allclose(np.abs(t[3:] @ c[3:]), 1.0, atol=1e-5)  # same orientation
+    core.reset_joint_pos[:] = torch.tensor(core.cfg.default_joint_pos_rad)
+    # contact reporting follows: the foot sensor reads the toe spheres, the body sensor has one row per body
+    assert core.foot_bodies == list(FOOT_BODIES)
+    assert [int(body[k]) for k in core.foot_shapes_local] == list(FOOT_BODIES)
+    assert core.body_force_w.shape[1] == 17
+
+
+def test_probe_set_follows_the_colliders():
+    from xp_engine.kernels import hfield_contacts as HC
+
+    core = PhysicsCore(SimCfg(num_envs=1, device="cpu"), terrain=flat_map(size_m=2.0, cell_m=0.05))
+    pc = core.probe_contacts
+    body = pc.probes["body"].numpy()
+    local = pc.probes["local"].numpy()
+    trunk = local[body == TRUNK_BODY]
+    assert len(trunk) == len(HC.shape_probes(HC.GEO_BOX, (0.19, 0.097, 0.057), 0.05)[0])  # 9 x 5 x 4 lattice surface
+    np.testing.assert_allclose(trunk.min(axis=0), (-0.09, -0.097, -0.057), atol=1e-6)
+    np.testing.assert_allclose(trunk.max(axis=0), (0.29, 0.097, 0.057), atol=1e-6)
+    assert set(np.unique(body).tolist()) == {TRUNK_BODY, *CALF_BODIES, *(c - 1 for c in CALF_BODIES), *FOOT_BODIES}
+    toes = np.isin(body, FOOT_BODIES)
+    assert toes.sum() == 4 and np.allclose(local[toes], 0.0) and np.allclose(pc.probes["radius"].numpy()[toes], 0.02)
+
+
+def test_table_collision_set_and_merged_feet_option(tmp_path):
+    """The legged_gym table's colliders (tools/make_a1_urdf.py --collision-set table) with the toes merged into the
+    calves (foot_link_names = the calves): the 8 hip/shoulder cylinders collide as capsules (the reference's
+    replace_cylinder_with_capsule); SimCfg(cylinders_as_capsules=False) keeps the file's cylinders."""
+    import importlib.util
+
+    import newton
+
+    spec = importlib.util.spec_from_file_location("make_a1_urdf", Path(__file__).parents[1] / "tools" / "make_a1_urdf.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    path = tmp_path / "a1_table.urdf"
+    path.write_text(tool.make_urdf(collision_set="table"))
+    merged = dict(robot_file=str(path), foot_link_names=tuple(f"{leg}_lower" for leg in LEG_NAMES),
+                  foot_offset_m=CALF_FOOT_OFFSET_M)
+    core = PhysicsCore(SimCfg(num_envs=1, device="cpu", **merged))
+    assert core.bodies_per_env == 13 and abs(core.total_mass_kg - A1_MASS_KG) < 1e-4
     kinds = core.model.shape_type.numpy()[: core.shapes_per_env]
     scale = core.model.shape_scale.numpy()[: core.shapes_per_env]
     capsules = np.flatnonzero(kinds == int(newton.GeoType.CAPSULE))
     assert len(capsules) == 8 and not np.any(kinds == int(newton.GeoType.CYLINDER))
-    assert {round(float(r), 3) for r in scale[capsules, 0]} == {0.046, 0.041}  # a1.urdf hip / shoulder radii
-    kept = PhysicsCore(SimCfg(num_envs=1, device="cpu", cylinders_as_capsules=False))
+    assert {round(float(r), 3) for r in scale[capsules, 0]} == {0.046, 0.041}  # hip / shoulder radii
+    kept = PhysicsCore(SimCfg(num_envs=1, device="cpu", cylinders_as_capsules=False, **merged))
     kinds_kept = kept.model.shape_type.numpy()[: kept.shapes_per_env]
     assert np.array_equal(np.flatnonzero(kinds_kept == int(newton.GeoType.CYLINDER)), capsules)
 
@@ -207,11 +301,11 @@ def test_stands_on_box_top_heightfield(device, path, collide_every, gap_m):
 
 
 def test_triangle_pair_capacity_follows_colliding_shapes():
-    """The heightfield narrow phase gets triangle_pairs_per_shape x colliding shapes (21 per A1 + the terrain)."""
+    """The heightfield narrow phase gets triangle_pairs_per_shape x colliding shapes (13 per A1 + the terrain)."""
     tm = flat_map(size_m=4.0, cell_m=0.1)
     core = PhysicsCore(SimCfg(num_envs=2, device="cpu", contact_path="newton", triangle_pairs_per_shape=100_000),
                        terrain=tm)
-    assert core.pipeline.narrow_phase.max_triangle_pairs == 100_000 * (2 * 21 + 1)
+    assert core.pipeline.narrow_phase.max_triangle_pairs == 100_000 * (2 * 13 + 1)
     with pytest.raises(ValueError, match="triangle_pairs_per_shape"):
         SimCfg(triangle_pairs_per_shape=0)
 

@@ -43,3 +43,27 @@ def test_scandots_held_values_option():
     torch.testing.assert_close(e.scandots, before)  # held values between updates
     e._compute_observations(refresh=True)
     assert (e.scandots - before).abs().max() > 0.1
+
+
+def test_feet_are_their_own_bodies_in_the_contact_terms(env):
+    names = env.sim.body_names
+    penalized = {names[b] for b in torch.nonzero(env.penalized_bodies).flatten().tolist()}
+    assert penalized == {"trunk"} | {f"{leg}_{part}" for leg in ("FR", "FL", "RR", "RL") for part in ("upper", "lower")}
+    assert all(names[b].endswith("_toe") for b in env.sim.foot_bodies)  # the reference's feet: not penalized
+    assert env._calf_rows.numel() == 0  # nothing to take off the calves: the foot forces are on the toe bodies
+    # the contact forces the rewards see: the feet carry the robots, the shins and trunk carry nothing
+    env.sim.reset_mask[:] = True
+    env.sim.reset_root_pose[:, 2] = env.env_origin_w[:, 2] + 0.3
+    env.sim.reset_joint_pos[:] = env.default_dof_pos
+    env.sim.reset()
+    env.sim.reset_mask[:] = False
+    env.sim.joint_pos_target[:] = env.default_dof_pos
+    for _ in range(40):
+        env.sim.step()
+    feet_fz = env.sim.foot_force_w[..., 2].sum(dim=1)
+    toe_rows = env.sim.body_force_w[:, env.sim.foot_bodies, 2].sum(dim=1)
+    torch.testing.assert_close(toe_rows, feet_fz)  # the toe bodies' rows are the foot sensor's forces
+    weight = env.sim.total_mass_kg * 9.81
+    assert torch.all((feet_fz > 0.7 * weight) & (feet_fz < 1.3 * weight)), (feet_fz, weight)
+    shin = torch.linalg.vector_norm(env.sim.body_force_w[:, env.penalized_bodies], dim=-1)
+    assert float(shin.max()) < 0.1  # no penalized contact while standing

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from xp_engine.sim.robot import DEFAULT_JOINT_POS_RAD, FOOT_OFFSET_M
+from xp_engine.sim.robot import DEFAULT_JOINT_POS_RAD, FOOT_LINK_NAMES, FOOT_OFFSET_M
 
 PD_MODES = ("torque", "drive")
 CONTACT_PATHS = ("mujoco", "newton", "probes")
 TERRAIN_COLLIDERS = ("all", "feet_trunk", "feet")
+FRICTION_COMBINE = ("average", "max")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -39,8 +40,9 @@ class SimCfg:
     pd_mode: str = "torque"
     armature_kgm2: float = 0.0
     default_joint_pos_rad: tuple[float, ...] = DEFAULT_JOINT_POS_RAD
-    foot_link_names: tuple[str, ...] = ("FR_lower", "FL_lower", "RR_lower", "RL_lower")
-    """Links carrying the feet (label suffixes), in foot order."""
+    foot_link_names: tuple[str, ...] = FOOT_LINK_NAMES
+    """Links carrying the feet (label suffixes), in foot order. A foot link on a fixed joint stays its own body (the
+    reference's A1: the toes); the calves (``*_lower``, with ``foot_offset_m=CALF_FOOT_OFFSET_M``) merge the toes."""
     foot_offset_m: tuple[float, float, float] = FOOT_OFFSET_M
     """Foot centre in each foot link's frame [m]."""
     init_height_m: float = 0.42
@@ -66,6 +68,13 @@ class SimCfg:
     appears mid-window is found at the next detection: pair it with a ``contact_gap_m`` that covers the distance a
     foot travels meanwhile (about 1 m/s x the window)."""
     friction: float = 1.0
+    """Friction coefficient of the terrain (the reference's terrain static/dynamic friction 1.0), and of the robot
+    shapes until ``PhysicsCore.set_friction`` draws per-env values."""
+    friction_combine: str = "average"
+    """How a robot shape's friction and the terrain's combine at a contact. ``"average"`` (default): (mu_robot +
+    mu_terrain) / 2, what the reference's PhysX gives (its default combine mode); the robot shapes carry the
+    combined value and take precedence over the terrain (MuJoCo geom priority 1), so MuJoCo uses it as is.
+    ``"max"``: MuJoCo's own rule, max(mu_robot, mu_terrain) (with the terrain at 1.0 no robot is ever slippery)."""
     njmax: int = 160
     nconmax: int = 48
     solver_iterations: int = 20
@@ -103,6 +112,10 @@ class SimCfg:
             raise ValueError(f"SimCfg.terrain_colliders must be one of {TERRAIN_COLLIDERS}, got {self.terrain_colliders!r}")
         if self.kp_nm_per_rad < 0 or self.kd_nms_per_rad < 0:
             raise ValueError("SimCfg.kp_nm_per_rad and kd_nms_per_rad must be >= 0")
+        if self.friction_combine not in FRICTION_COMBINE:
+            raise ValueError(f"SimCfg.friction_combine must be one of {FRICTION_COMBINE}, got {self.friction_combine!r}")
+        if not (self.friction >= 0 and self.friction < float("inf")):
+            raise ValueError(f"SimCfg.friction must be a finite coefficient >= 0, got {self.friction}")
         if self.cone not in ("pyramidal", "elliptic"):
             raise ValueError(f"SimCfg.cone must be 'pyramidal' or 'elliptic', got {self.cone!r}")
         for name in ("extra_solver_args", "collision_args"):

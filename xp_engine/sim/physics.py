@@ -52,7 +52,11 @@ def resolve_device(name: str | None) -> str:
 
 
 def _load_robot(builder, path: Path, cfg: SimCfg) -> None:
-    """Add the robot file (URDF or MJCF) to ``builder`` as a floating-base articulation."""
+    """Add the robot file (URDF or MJCF) to ``builder`` as a floating-base articulation.
+
+    Fixed joints are collapsed (their child links merge into the parent body), except those whose child is a foot
+    link (``cfg.foot_link_names``): the foot stays its own body, as the reference keeps it (Isaac Gym with
+    ``dont_collapse`` on the A1's toe joints), so its contact forces are the foot's alone."""
     if not path.is_file():
         raise ValueError(f"SimCfg.robot_file {str(path)!r} does not exist (give a URDF or MJCF file path)")
     try:
@@ -62,14 +66,20 @@ def _load_robot(builder, path: Path, cfg: SimCfg) -> None:
     xform = wp.transform((0.0, 0.0, cfg.init_height_m), wp.quat_identity())
     try:
         if root.tag == "robot":
-            builder.add_urdf(str(path), xform=xform, floating=True, collapse_fixed_joints=True,
+            builder.add_urdf(str(path), xform=xform, floating=True, collapse_fixed_joints=False,
                              enable_self_collisions=False, hide_visuals=True)
         elif root.tag == "mujoco":
-            builder.add_mjcf(str(path), xform=xform, floating=True, collapse_fixed_joints=True,
+            builder.add_mjcf(str(path), xform=xform, floating=True, collapse_fixed_joints=False,
                              enable_self_collisions=False, hide_visuals=True)
         else:
             raise ValueError(f"SimCfg.robot_file {str(path)!r}: root element <{root.tag}> is neither <robot> (URDF) "
                              "nor <mujoco> (MJCF)")
+        import newton
+
+        feet = set(cfg.foot_link_names)
+        keep = [j for j in range(builder.joint_count) if int(builder.joint_type[j]) == int(newton.JointType.FIXED)
+                and builder.body_label[builder.joint_child[j]].split("/")[-1] in feet]
+        builder.collapse_fixed_joints(joints_to_keep=keep)
     except ValueError:
         raise
     except Exception as err:  # importer errors deep inside Newton
@@ -132,7 +142,10 @@ class PhysicsCore:
             raise ValueError(f"SimCfg.default_joint_pos_rad has {len(cfg.default_joint_pos_rad)} entries but the robot "
                              f"has {self.num_joints} actuated joints")
         self.body_names = [lbl.split("/")[-1] for lbl in robot.body_label]
-        self.joint_names = [lbl.split("/")[-1] for lbl in robot.joint_label[1:]]
+        fixed = int(newton.JointType.FIXED)
+        self.joint_names = [lbl.split("/")[-1] for j, lbl in enumerate(robot.joint_label)
+                            if j > 0 and int(robot.joint_type[j]) != fixed]
+        """The actuated joints (the free root and the fixed foot joints left out), in DOF order."""
         try:
             self.foot_bodies = [self.body_names.index(nm) for nm in cfg.foot_link_names]
         except ValueError:
@@ -163,6 +176,7 @@ class PhysicsCore:
         timer.mark("finalize")
         self.shapes_per_env = robot.shape_count
         self._newton = newton
+        self._set_contact_priority()
         self._build_solver(newton)
         timer.mark("solver")
         self._build_buffers(spawn_xyz_m)
@@ -227,6 +241,18 @@ class PhysicsCore:
                                   if robot.shape_body[s] in self.foot_bodies
                                   and int(robot.shape_type[s]) == int(newton.GeoType.SPHERE)]
         self.foot_shapes_local.sort(key=lambda s: self.foot_bodies.index(robot.shape_body[s]))
+
+    def _set_contact_priority(self) -> None:
+        """``friction_combine="average"``: robot shapes get MuJoCo geom priority 1 over the terrain's 0, so a contact
+        uses the robot shape's friction (which ``set_friction`` makes the average) instead of MuJoCo's max."""
+        attrs = getattr(self.model, "mujoco", None)
+        priority = getattr(attrs, "geom_priority", None)
+        if priority is None:
+            raise RuntimeError("the Newton model has no mujoco.geom_priority attribute (Newton upgrade?): "
+                               "SimCfg.friction_combine='average' needs it")
+        p = priority.numpy()
+        p[: self.num_envs * self.shapes_per_env] = 1 if self.cfg.friction_combine == "average" else 0
+        priority.assign(p)
 
     def _build_solver(self, newton) -> None:
         cfg = self.cfg
@@ -416,11 +442,25 @@ class PhysicsCore:
             self._reset_impl()
 
     # --------------------------------------------------------------------------------------- model params
+    def effective_friction(self, mu_robot: torch.Tensor) -> torch.Tensor:
+        """The friction coefficient a contact of robot friction ``mu_robot`` with the terrain gets: (mu_robot +
+        mu_terrain) / 2 with ``friction_combine="average"`` (the reference's PhysX), max(mu_robot, mu_terrain) with
+        ``"max"`` (MuJoCo's rule)."""
+        mu_t = float(self.cfg.friction)
+        if self.cfg.friction_combine == "average":
+            return 0.5 * (mu_robot + mu_t)
+        return torch.clamp(mu_robot, min=mu_t)
+
     def set_friction(self, mu_per_env: torch.Tensor) -> None:
-        """Friction coefficient of every robot shape of each env, shape [N] (build/reset time, not per step)."""
+        """Robot friction coefficient of each env, shape [N] (the randomized draw; build/reset time, not per step).
+
+        With ``friction_combine="average"`` the robot shapes store the combined (mu + mu_terrain) / 2 and take
+        precedence at the contact (geom priority), so the solver uses exactly the reference's coefficient; with
+        ``"max"`` they store ``mu`` and MuJoCo takes max(mu, mu_terrain)."""
         mu = wp.to_torch(self.model.shape_material_mu)
         per_env = mu[: self.num_envs * self.shapes_per_env].view(self.num_envs, self.shapes_per_env)
-        per_env[:] = mu_per_env.to(per_env.device, per_env.dtype).view(-1, 1)
+        draw = mu_per_env.to(per_env.device, per_env.dtype).view(-1, 1)
+        per_env[:] = 0.5 * (draw + float(self.cfg.friction)) if self.cfg.friction_combine == "average" else draw
         self.solver.notify_model_changed(self._newton.ModelFlags.SHAPE_PROPERTIES)
 
     def set_base_mass_com(self, added_mass_kg: torch.Tensor, com_shift_m: torch.Tensor) -> None:

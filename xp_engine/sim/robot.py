@@ -24,16 +24,28 @@ DEFAULT_JOINT_POS_RAD = (
 )
 """Default standing pose [rad] (reference init_state), sim order."""
 
-FOOT_OFFSET_M = (0.0, 0.0, -0.2)
-"""Toe centre in the calf (``*_lower``) body frame [m]; the toe sphere is merged into the calf body."""
+FOOT_LINK_NAMES = ("FR_toe", "FL_toe", "RR_toe", "RL_toe")
+"""The foot bodies, order FR, FL, RR, RL: each toe is its own body (a 0.02 m sphere of 0.06 kg fixed 0.2 m below
+the calf joint), as in the reference's A1, not merged into the calf."""
+
+FOOT_OFFSET_M = (0.0, 0.0, 0.0)
+"""Toe centre in the foot (``*_toe``) body frame [m]."""
+
+CALF_FOOT_OFFSET_M = (0.0, 0.0, -0.2)
+"""Toe centre in the calf (``*_lower``) body frame [m], for a robot whose toes are merged into the calves
+(``SimCfg(foot_link_names=("FR_lower", ...), foot_offset_m=CALF_FOOT_OFFSET_M)``)."""
 
 FOOT_RADIUS_M = 0.02
 
 TRUNK_BODY = 0
 """Index of the trunk (root) body within one env."""
 
-CALF_BODIES = (3, 6, 9, 12)
-"""Indices of the calf bodies (which carry the toe spheres) within one env, order FR, FL, RR, RL."""
+CALF_BODIES = (3, 7, 11, 15)
+"""Indices of the calf bodies within one env, order FR, FL, RR, RL (bodies: trunk, then hip, thigh, calf, toe per
+leg)."""
+
+FOOT_BODIES = (4, 8, 12, 16)
+"""Indices of the foot (toe) bodies within one env, order FR, FL, RR, RL."""
 
 
 def a1_urdf_path() -> Path:
