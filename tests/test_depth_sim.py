@@ -14,8 +14,8 @@ def test_raised_leg_occludes_only_its_own_camera(device):
     tm = flat_map(size_m=6.0, cell_m=0.05)
     core = PhysicsCore(SimCfg(num_envs=2, device=device), terrain=tm)
     shapes = robot_shapes_from_core(core)
-    # trunk box, per leg: 2 hip cylinders (hip + shoulder spacer), thigh box, calf box, toe sphere -> 1 + 4 x 5
-    assert shapes.count == 21
+    # the reference's collision set: trunk box, per leg thigh box, calf box, toe sphere -> 1 + 4 x 3
+    assert shapes.count == 13
     assert int((shapes.kind == int(ShapeKind.SPHERE)).sum()) == 4 and int((shapes.kind == int(ShapeKind.BOX)).sum()) == 9
     # env 0 swings its FR leg forward and up (thigh at its -1.0 rad limit, calf nearly straight)
     core.reset_joint_pos[0, 1] = -1.0
@@ -24,7 +24,8 @@ def test_raised_leg_occludes_only_its_own_camera(device):
     core.reset()
     images = {}
     for self_hits in (True, False):
-        cam = DepthCamera(DepthCameraCfg(self_hits=self_hits, pitch_range_deg=(0.0, 0.0)), tm, shapes, 2, device, 13)
+        cam = DepthCamera(DepthCameraCfg(self_hits=self_hits, pitch_range_deg=(0.0, 0.0)), tm, shapes, 2, device,
+                           core.bodies_per_env)
         cam.render(core.state_0.body_q)
         images[self_hits] = cam.depth_m.clone()
     near = images[True] < 0.5

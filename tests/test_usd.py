@@ -20,9 +20,8 @@ from xp_engine.usd.sources import ACTION_SOURCES, make_action_source
 from xp_engine.usd.stage import validate_stage
 from xp_engine.usd.terrain_usd import GROUND_PATH, SUBTERRAINS_PATH, export_terrain
 
-A1_LINKS = ("trunk", "FR_hip", "FR_upper", "FR_lower", "FL_hip", "FL_upper", "FL_lower",
-            "RR_hip", "RR_upper", "RR_lower", "RL_hip", "RL_upper", "RL_lower")
-A1_SHAPES_PER_ENV = 21  # 22 collision shapes minus the 1 mm IMU box
+A1_LINKS = ("trunk", *(f"{leg}_{part}" for leg in ("FR", "FL", "RR", "RL") for part in ("hip", "upper", "lower", "toe")))
+A1_SHAPES_PER_ENV = 13  # the reference's collision set: trunk box, per leg thigh box, calf box, toe sphere
 NUM_ENVS, NUM_STEPS = 3, 20
 POLICY_RATE_HZ = 50.0  # 1 / (0.005 s x 4 substeps)
 
@@ -106,11 +105,11 @@ def test_rollout_stage_robots_links_and_timing(rollout):
     for env in envs:
         assert tuple(p.GetName() for p in env.GetChildren()) == A1_LINKS
         assert sum(p.IsA(UsdGeom.Gprim) for p in Usd.PrimRange(env)) == A1_SHAPES_PER_ENV
-    # trunk box: half extents of the URDF's 0.267 x 0.194 x 0.114 m box on a size-2 cube; toe spheres r = 2 cm
+    # trunk box: half extents of the URDF's 0.38 x 0.194 x 0.114 m box on a size-2 cube; toe spheres r = 2 cm
     trunk_box = stage.GetPrimAtPath(f"{ROBOTS_PATH}/env_0/trunk/box_0")
     assert trunk_box.IsA(UsdGeom.Cube) and UsdGeom.Cube(trunk_box).GetSizeAttr().Get() == 2.0
-    np.testing.assert_allclose(trunk_box.GetAttribute("xformOp:scale").Get(), (0.1335, 0.097, 0.057), atol=1e-6)
-    assert UsdGeom.Sphere(stage.GetPrimAtPath(f"{ROBOTS_PATH}/env_0/FR_lower/sphere_6")).GetRadiusAttr().Get() \
+    np.testing.assert_allclose(trunk_box.GetAttribute("xformOp:scale").Get(), (0.19, 0.097, 0.057), atol=1e-6)
+    assert UsdGeom.Sphere(stage.GetPrimAtPath(f"{ROBOTS_PATH}/env_0/FR_toe/sphere_3")).GetRadiusAttr().Get() \
         == pytest.approx(0.02)
     assert validate_stage(stage) == []
 
