@@ -191,10 +191,10 @@ class ParkourEnv(VecEnv):
         self.last_fell = torch.zeros(n, **f32)
         self.diverged_total = torch.zeros((), device=dev, dtype=torch.long)
         body_names = self.sim.body_names
-        self.penalized_bodies = torch.tensor([("trunk" in b) or ("upper" in b) or ("lower" in b) for b in body_names],
-                                             device=dev)
+        penalized = [("trunk" in b) or ("upper" in b) or ("lower" in b) for b in body_names]
+        self.penalized_bodies = torch.tensor(penalized, device=dev)
         """Bodies the collision term counts: trunk, thighs, calves (the reference's base, thigh, calf)."""
-        merged = [(f, b) for f, b in enumerate(self.sim.foot_bodies) if self.penalized_bodies[b]]
+        merged = [(f, b) for f, b in enumerate(self.sim.foot_bodies) if penalized[b]]
         self._calf_rows = torch.tensor([b for _, b in merged], device=dev, dtype=torch.long)
         """Penalized bodies that also carry a foot (toes merged into the calves): the collision term takes the foot's
         force off them. Empty for the packaged A1, whose feet are their own bodies (as the reference's)."""
