@@ -51,6 +51,7 @@ from xp_engine.task import observations as O
 from xp_engine.task.commands import command_resample_due, resample_commands
 from xp_engine.task.contacts import update_foot_contacts
 from xp_engine.task.curriculum import assign_columns, initial_levels, update_levels
+from xp_engine.task.depth_obs import DepthObs
 from xp_engine.task.delay import ActionDelayBuffer, DelaySchedule
 from xp_engine.task.env_cfg import EnvCfg
 from xp_engine.task.math import wrap_to_pi
@@ -132,6 +133,8 @@ class ParkourEnv(VecEnv):
         if tc.randomize_motor:
             self.sim.set_gain_scales(self.domain.kp_strength, self.domain.kd_strength)
 
+        self._depth = DepthObs(self, cfg.depth) if cfg.depth is not None else None
+        """The student's depth camera and its ``depth`` / ``depth_fresh`` groups (``depth_obs.py``), or None."""
         self._alloc_buffers()
         self.extras: dict = {}
         self.common_step_counter = 0
@@ -183,6 +186,8 @@ class ParkourEnv(VecEnv):
         """Two published observation buffers [2, N, 753], written in turn by ``step()`` (see the module doc)."""
         self._obs_out_td = [self._group_views(self._obs_out[k]) for k in range(2)]
         self._obs_out_k = 0
+        if self._depth is not None:
+            self._depth.attach(self._obs_out_td)
         self.rew_buf = torch.zeros(n, **f32)
         self.reward_terms = torch.zeros(n, NUM_REWARD_TERMS, **f32)
         self.episode_sums = torch.zeros(n, NUM_REWARD_TERMS, **f32)
@@ -232,12 +237,17 @@ class ParkourEnv(VecEnv):
 
     def get_observations(self) -> TensorDict:
         """Current observation groups as fresh tensors (no later step changes them)."""
-        return self._group_views(torch.index_select(self.obs_buf, 1, self._obs_perm))
+        td = self._group_views(torch.index_select(self.obs_buf, 1, self._obs_perm))
+        if self._depth is not None:
+            self._depth.add_fresh_copies(td)
+        return td
 
     def _publish_observations(self) -> TensorDict:
         """Copy the current observations into the next of the two output buffers and return its views."""
         k = self._obs_out_k = 1 - self._obs_out_k
         torch.index_select(self.obs_buf, 1, self._obs_perm, out=self._obs_out[k])
+        if self._depth is not None:
+            self._depth.publish(k)
         return self._obs_out_td[k]
 
     def state_dict(self) -> dict:
@@ -483,6 +493,8 @@ class ParkourEnv(VecEnv):
         self.obs_buf.clamp_(-tc.obs_clip, tc.obs_clip)
         self.policy_buf[:, : O.PROPRIO_DIM] = proprio
         self.policy_buf[:, O.PROPRIO_DIM:] = self.obs_buf[:, lay.history]
+        if self._depth is not None:  # after the resets: new episodes get a frame of their own
+            self._depth.update(refresh, force=force_refresh)
 
     def _log_values(self) -> torch.Tensor:
         """The ``extras["log"]`` values in ``_log_names`` order, one float tensor [L] (one graph output)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+from xp_engine.raycast.config import DepthCameraCfg
 from xp_engine.sim.config import SimCfg
 from xp_engine.task import config as task_presets
 from xp_engine.task.config import TaskCfg
@@ -37,6 +38,10 @@ class EnvCfg:
     around the physics graph, per host-flag combination (``step_graph.py``); off, or on CPU, the step runs
     eagerly. Same results either way, up to
     the random stream."""
+    depth: DepthCameraCfg | None = None
+    """The student's depth camera (``task/depth_obs.py``): observation groups ``depth`` [N, 1, 58, 87] and
+    ``depth_fresh`` [N, 1], rendered at the 10 Hz refresh steps with robot self hits; None (the default) renders
+    nothing and adds no group, so the teacher pays nothing."""
 
     def __post_init__(self) -> None:
         if self.edge_mode not in EDGE_MODES:
@@ -79,8 +84,19 @@ def smoke(num_envs: int = 8, device: str | None = None) -> EnvCfg:
     return EnvCfg(task=task_presets.smoke(), sim=SimCfg(num_envs=num_envs, device=device), terrain=small_terrain_cfg())
 
 
+def parkour_student(num_envs: int = 1024, device: str | None = None) -> EnvCfg:
+    """The depth student's task: the teacher task plus the reference depth camera (``depth`` group)."""
+    return dataclasses.replace(parkour_teacher(num_envs, device), depth=DepthCameraCfg())
+
+
+def smoke_student(num_envs: int = 4, device: str | None = None) -> EnvCfg:
+    """The smoke task plus the depth camera: a student run in seconds on a CPU."""
+    return dataclasses.replace(smoke(num_envs, device), depth=DepthCameraCfg())
+
+
 ENV_PRESETS = {"parkour_teacher": parkour_teacher, "handstand": handstand, "no_inner": no_inner,
-               "no_clear": no_clear, "noisy": noisy, "smoke": smoke}
+               "no_clear": no_clear, "noisy": noisy, "smoke": smoke,
+               "parkour_student": parkour_student, "smoke_student": smoke_student}
 """Preset name -> function(num_envs, device) returning a fresh EnvCfg."""
 
 
