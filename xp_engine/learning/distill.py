@@ -1,0 +1,379 @@
+"""DAgger distillation of the teacher into the depth student: a thin subclass of rsl-rl 5.5.1's ``Distillation``,
+its config, and a runner with the teacher runner's conventions.
+
+The reference (Cheng et al. 2023, https://github.com/chengxuxin/extreme-parkour, ``OnPolicyRunner.learn_vision``):
+the student acts in the env (DAgger with beta = 0), the teacher labels every step with the history latent
+(``hist_encoding=True``; by default with the true priv_explicit as there, ``teacher_true_velocity``). Once per
+iteration, over the whole window of ``num_steps_per_env`` steps (BPTT through the GRU's frames):
+
+    loss = mean ||a_teacher - a_student||_2 + yaw_loss_coef * mean ||heading_oracle - heading_pred||_2
+
+(L2 norms, not squared errors; the heading term over the steps with a new frame), Adam lr 1e-3, one gradient
+step, gradient norm clipped to 1.0 on the actor's parameters (MLP + history encoder; the reference clips its
+``depth_actor`` only).
+
+What differs from rsl-rl's ``Distillation.update`` and why: the loss above instead of a summed MSE; the replay
+restores the student's hidden state from the start of the rollout and replays it with the same per-step "new
+frame" flags the rollout had (recorded host-side in ``act``), so the replay computes exactly what the student did;
+after the step the hidden state goes on from where the rollout left it. The teacher is an MLP (no state).
+
+The teacher's inputs are ``obs_groups["teacher"] = ["policy", "scandots", "privileged"]``, set explicitly: the env
+also has no group of that name, but a silent fallback to a same-named group would permute the inputs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pickle
+import statistics
+from dataclasses import dataclass
+
+import torch
+from rsl_rl.algorithms import Distillation
+from torch import nn
+
+from xp_engine.learning.ppo import PPOCfg, atomic_torch_save, atomic_write
+from xp_engine.learning.runner import CHECKPOINT_FORMAT, ROBOT, ParkourRunner
+from xp_engine.learning.student import HEADING_COLS, HEADING_MODES, STUDENT_OBS_GROUPS
+
+TEACHER_OBS_GROUPS = ("policy", "scandots", "privileged")
+
+
+@dataclass(frozen=True, kw_only=True)
+class StudentCfg:
+    """The distillation settings (reference values) and the rsl-rl train_cfg built from them."""
+
+    num_steps_per_env: int = 120
+    """Env steps per iteration: the window of one gradient step (24 frames at 10 Hz; the reference's 5 x 24)."""
+    save_interval: int = 100
+    learning_rate: float = 1.0e-3
+    max_grad_norm: float = 1.0
+    yaw_loss_coef: float = 1.0
+    heading: str = "mts"
+    reset_on_done: bool = False
+    """Zero the GRU state of ended episodes (the reference never does)."""
+    action_std: float = 1.0e-3
+    """Fixed std of the student's Gaussian (rsl-rl samples it; the reference acts with the mean)."""
+    teacher_true_velocity: bool = True
+    """The teacher labels with the true priv_explicit (the reference) instead of its estimator's."""
+    teacher: PPOCfg = dataclasses.field(default_factory=PPOCfg)
+    """The teacher's network settings (its actor cfg is rebuilt verbatim, so its checkpoint loads strictly)."""
+    check_for_nan: bool = False
+    logger: str = "tensorboard"
+
+    def __post_init__(self) -> None:
+        if self.heading not in HEADING_MODES:
+            raise ValueError(f"StudentCfg.heading must be one of {HEADING_MODES}, got {self.heading!r}")
+        for name in ("num_steps_per_env", "save_interval"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"StudentCfg.{name} must be an int >= 1, got {getattr(self, name)!r}")
+
+    def student_cfg(self) -> dict:
+        return {"class_name": "xp_engine.learning.student:DepthStudent",
+                "hidden_dims": list(self.teacher.actor_hidden_dims), "activation": "elu", "obs_normalization": False,
+                "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.action_std,
+                                     "std_type": "scalar", "learn_std": False},
+                "heading": self.heading, "reset_on_done": self.reset_on_done}
+
+    def teacher_cfg(self) -> dict:
+        return {**self.teacher.actor_cfg(), "hist_encoding": True, "use_estimator": not self.teacher_true_velocity}
+
+    def to_rsl_rl(self) -> dict:
+        """The train_cfg dict of rsl-rl's runner (a fresh dict each call; ``ParkourRunner`` calls this)."""
+        return {
+            "num_steps_per_env": self.num_steps_per_env, "save_interval": self.save_interval, "run_name": "",
+            "check_for_nan": self.check_for_nan, "torch_compile_mode": None, "logger": self.logger,
+            "obs_groups": {"student": list(STUDENT_OBS_GROUPS), "teacher": list(TEACHER_OBS_GROUPS)},
+            "algorithm": {"class_name": "xp_engine.learning.distill:DepthDistillation", "num_learning_epochs": 1,
+                          "gradient_length": self.num_steps_per_env, "learning_rate": self.learning_rate,
+                          "max_grad_norm": self.max_grad_norm, "loss_type": "mse", "optimizer": "adam",
+                          "yaw_loss_coef": self.yaw_loss_coef},
+            "student": self.student_cfg(),
+            "teacher": self.teacher_cfg(),
+        }
+
+    def replace(self, **kw) -> StudentCfg:
+        return dataclasses.replace(self, **kw)
+
+
+class DepthDistillation(Distillation):
+    """rsl-rl Distillation with the reference's loss and one BPTT step per iteration (module doc)."""
+
+    def __init__(self, student, teacher, storage, *, yaw_loss_coef: float = 1.0, **kwargs):
+        for name in ("depth_encoder", "init_from_teacher", "frame_hint"):
+            if not hasattr(student, name):
+                raise ValueError(f"DepthDistillation needs a DepthStudent, got {type(student).__name__}")
+        super().__init__(student, teacher, storage, **kwargs)
+        self.yaw_loss_coef = float(yaw_loss_coef)
+        self.depth_source = None
+        """The env's ``DepthObs`` (host flag ``fresh``), attached by ``construct_algorithm``."""
+        self._fresh_log: list[bool] = []
+        self._h0 = None
+
+    @staticmethod
+    def construct_algorithm(obs, env, cfg, device):
+        groups = cfg.get("obs_groups", {})
+        if list(groups.get("teacher", [])) != list(TEACHER_OBS_GROUPS):
+            raise ValueError(f"DepthDistillation: obs_groups['teacher'] must be {list(TEACHER_OBS_GROUPS)} (the "
+                             f"teacher's input order), got {groups.get('teacher')}")
+        alg = Distillation.construct_algorithm(obs, env, cfg, device)
+        alg.depth_source = getattr(env, "_depth", None)
+        if alg.depth_source is None:
+            raise ValueError("DepthDistillation: the env renders no depth (EnvCfg.depth is None)")
+        return alg
+
+    # ----------------------------------------------------------------------------------- rollout
+    def _frame_hint(self) -> bool | None:
+        return None if self.depth_source is None else bool(self.depth_source.fresh)
+
+    def act(self, obs):
+        student = self._raw_student
+        if self.storage.step == 0:  # first step of the rollout: where the replay starts from
+            self._fresh_log = []
+            hs = student.get_hidden_state()
+            self._h0 = None if hs is None else (hs[0].clone(), hs[1].clone())
+        hint = self._frame_hint()
+        self._fresh_log.append(hint)
+        student.frame_hint = hint
+        try:
+            self.transition.actions = self.student(obs, stochastic_output=True).detach()
+        finally:
+            student.frame_hint = None
+        self.transition.privileged_actions = self.teacher(obs).detach()
+        self.transition.observations = obs
+        return self.transition.actions
+
+    # ----------------------------------------------------------------------------------- update
+    def replay_loss(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Replay the stored window from the rollout's start state with gradients: (loss, mean action error,
+        mean heading error), the two errors detached."""
+        student = self._raw_student
+        st = self.storage
+        steps = st.step if st.step > 0 else st.num_transitions_per_env
+        h0 = None if self._h0 is None else (self._h0[0].clone(), self._h0[1].clone())  # normal tensors
+        student.reset(hidden_state=h0) if h0 is not None else student.reset()
+        act_sum, yaw_sum, frames = 0.0, 0.0, 0
+        a, b = HEADING_COLS
+        for t in range(steps):
+            obs = st.observations[t]
+            hint = self._fresh_log[t] if t < len(self._fresh_log) else None
+            student.frame_hint = hint
+            try:
+                actions = self.student(obs)
+            finally:
+                student.frame_hint = None
+            act_sum = act_sum + torch.linalg.vector_norm(actions - st.privileged_actions[t], dim=-1).mean()
+            if hint is None or hint:
+                err = torch.linalg.vector_norm(student.yaw_pred - obs["policy"][:, a:b], dim=-1)
+                if hint is None:
+                    m = (obs["depth_fresh"].view(-1) > 0.5).float()
+                    err = (err * m).sum() / m.sum().clamp(min=1.0)
+                else:
+                    err = err.mean()
+                yaw_sum = yaw_sum + err
+                frames += 1
+            student.reset(st.dones[t].view(-1))
+        act_loss = act_sum / steps
+        yaw_loss = yaw_sum / max(frames, 1)
+        loss = act_loss + self.yaw_loss_coef * yaw_loss
+        return loss, act_loss.detach(), torch.as_tensor(yaw_loss).detach()
+
+    def actor_parameters(self) -> list[nn.Parameter]:
+        s = self._raw_student
+        return list(s.mlp.parameters()) + list(s.history_encoder.parameters())
+
+    def update(self) -> dict[str, float]:
+        self.num_updates += 1
+        student = self._raw_student
+        end_state = student.get_hidden_state()
+        loss, act_loss, yaw_loss = self.replay_loss()
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.is_multi_gpu:
+            self.reduce_parameters()
+        if self.max_grad_norm:
+            nn.utils.clip_grad_norm_(self.actor_parameters(), self.max_grad_norm)
+        self.optimizer.step()
+        # the next rollout goes on from the state the rollout left
+        student.reset(hidden_state=end_state) if end_state is not None else student.reset()
+        student.yaw_pred = None
+        self.storage.clear()
+        vals = torch.stack([act_loss, yaw_loss.to(act_loss)]).tolist()  # the one host read of the update
+        return {"action": vals[0], "heading": vals[1]}
+
+    # ----------------------------------------------------------------------------------- checkpoint
+    def init_student_from_teacher(self) -> None:
+        self._raw_student.init_from_teacher(self._raw_teacher)
+
+    def save(self) -> dict:
+        saved = super().save()
+        hs = self._raw_student.get_hidden_state()
+        saved["distill_state"] = {"num_updates": int(self.num_updates)}
+        if hs is not None:
+            saved["student_hidden"] = [hs[0].detach().cpu().clone(), hs[1].detach().cpu().clone()]
+        return saved
+
+    def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
+        out = super().load(loaded_dict, load_cfg, strict)
+        if "distill_state" in loaded_dict:
+            self.num_updates = int(loaded_dict["distill_state"]["num_updates"])
+        if "student_hidden" in loaded_dict:
+            h, held = loaded_dict["student_hidden"]
+            self._raw_student.reset(hidden_state=(h.to(self.device).clone(), held.to(self.device).clone()))
+        return out
+
+
+# --------------------------------------------------------------------------------------------------- checkpoints
+STUDENT_KIND = "depth_student"
+
+
+def student_meta(obs_layout: dict, cfg: StudentCfg, task: str, teacher_task: str) -> dict:
+    """What a student checkpoint must agree on with the run that resumes it."""
+    return {"format": CHECKPOINT_FORMAT, "robot": ROBOT, "kind": STUDENT_KIND, "task": task,
+            "teacher_task": teacher_task, "obs_layout": {k: list(v) if isinstance(v, (list, tuple)) else int(v)
+                                                         for k, v in obs_layout.items()},
+            "student_obs_groups": list(STUDENT_OBS_GROUPS), "teacher_obs_groups": list(TEACHER_OBS_GROUPS),
+            "actor_hidden_dims": list(cfg.teacher.actor_hidden_dims),
+            "teacher_obs_normalization": bool(cfg.teacher.obs_normalization), "num_actions": 12}
+
+
+def read_student_checkpoint(path: str, map_location: str | None = "cpu") -> dict:
+    """Load a student checkpoint as data; ValueError, naming the file, when it is missing, unreadable, pickled,
+    or not a depth-student checkpoint."""
+    if not os.path.isfile(path):
+        raise ValueError(f"checkpoint {path!r} does not exist")
+    if os.path.getsize(path) == 0:
+        raise ValueError(f"checkpoint {path!r} is empty")
+    try:
+        ckpt = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as err:
+        raise ValueError(f"checkpoint {path!r} carries pickled Python objects, which are not loaded: "
+                         f"{str(err).splitlines()[0]}") from None
+    except (RuntimeError, EOFError, OSError, ValueError) as err:
+        raise ValueError(f"checkpoint {path!r} cannot be read (truncated or not a torch checkpoint): "
+                         f"{str(err).splitlines()[0] if str(err) else type(err).__name__}") from None
+    if not isinstance(ckpt, dict) or ckpt.get("meta", {}).get("kind") != STUDENT_KIND \
+            or "student_state_dict" not in ckpt:
+        raise ValueError(f"checkpoint {path!r} is not an xp_engine depth-student checkpoint")
+    return ckpt
+
+
+def check_student_checkpoint(ckpt: dict, expected: dict, path: str) -> None:
+    meta = ckpt["meta"]
+    diffs = [f"{k}: checkpoint {meta.get(k)!r}, this run {v!r}" for k, v in expected.items() if meta.get(k) != v]
+    if diffs:
+        raise ValueError(f"{path} does not match this run: " + "; ".join(diffs))
+
+
+# --------------------------------------------------------------------------------------------------- curve
+STUDENT_PANELS = (("action_loss", "action loss mean ||a_t - a_s||"), ("heading_error", "heading error [rad]"),
+                  ("goals_reached_frac", "goals reached (fraction)"), ("mean_reward", "mean episode reward"))
+
+
+def write_student_curve(curve: list[dict], folder: str) -> tuple[str, str]:
+    """``curve.json`` and ``curve.png`` (action loss, heading error, goals reached, reward) into ``folder``."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    js, png = os.path.join(folder, "curve.json"), os.path.join(folder, "curve.png")
+
+    def write_json(tmp: str) -> None:
+        with open(tmp, "w") as f:
+            json.dump(curve, f)
+
+    atomic_write(js, write_json, suffix=".json")
+    its = [c["iteration"] for c in curve]
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+    for ax, (key, title) in zip(axes.flat, STUDENT_PANELS):
+        ax.plot(its, [c.get(key, float("nan")) for c in curve], lw=1.0)
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("iteration")
+    minutes = curve[-1].get("wall_s", 0.0) / 60.0 if curve else 0.0
+    fig.suptitle(f"depth student: {len(curve)} iterations, {minutes:.1f} min of distillation", fontsize=11)
+    fig.tight_layout()
+    atomic_write(png, lambda tmp: fig.savefig(tmp, dpi=90, format="png"), suffix=".png")
+    plt.close(fig)
+    return js, png
+
+
+# --------------------------------------------------------------------------------------------------- runner
+class StudentRunner(ParkourRunner):
+    """``ParkourRunner`` (rollout loop, data-only atomic checkpoints, exact resume, ``max_minutes``, curve) driving
+    ``DepthDistillation``; the curve adds the action loss and the heading error."""
+
+    def __init__(self, env, cfg: StudentCfg, log_dir: str | None, device: str, meta: dict):
+        super().__init__(env, cfg, log_dir=log_dir, device=device, meta=meta)
+        self.student_cfg = cfg
+        inner = self.logger.log
+
+        def log(**kw):
+            try:
+                inner(**kw)
+            finally:
+                if self.curve and self.curve[-1].get("iteration") == int(kw["it"]):
+                    losses = kw.get("loss_dict", {})
+                    self.curve[-1]["action_loss"] = float(losses.get("action", float("nan")))
+                    self.curve[-1]["heading_error"] = float(losses.get("heading", float("nan")))
+                    self.curve[-1]["depth_frames"] = int(env._depth.frames_rendered * env.num_envs)
+
+        self.logger.log = log
+
+    def load_teacher(self, ckpt: dict) -> None:
+        """Load the teacher actor from a teacher checkpoint dict (strict) and initialise the student from it."""
+        try:
+            self.alg._raw_teacher.load_state_dict(ckpt["actor_state_dict"], strict=True)
+        except RuntimeError as err:
+            raise ValueError(f"the teacher checkpoint holds another network: {str(err).splitlines()[0]}") from None
+        self.alg.teacher_loaded = True
+        self.alg.init_student_from_teacher()
+
+    def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False,
+              max_minutes: float | None = None) -> None:
+        if not self.alg.teacher_loaded:
+            raise ValueError("StudentRunner: load a teacher first (load_teacher or load)")
+        super().learn(num_learning_iterations, init_at_random_ep_len=init_at_random_ep_len, max_minutes=max_minutes)
+
+    def save(self, path: str, infos: dict | None = None) -> None:
+        saved = self.alg.save()
+        saved["iter"] = int(self.current_learning_iteration)
+        saved["meta"] = self.meta
+        saved["env_state"] = self.env.state_dict()
+        saved["rng_state"] = {"torch": torch.get_rng_state()}
+        if torch.cuda.is_available():
+            saved["rng_state"]["cuda"] = torch.cuda.get_rng_state_all()
+        saved["curve"] = list(self.curve)
+        atomic_torch_save(saved, path)
+        self.logger.save_model(path, self.current_learning_iteration)
+        if self.logger.writer is not None and self.curve:
+            write_student_curve(self.curve, os.path.dirname(path))
+
+    def load(self, path: str, load_cfg: dict | None = None, strict: bool = True,
+             map_location: str | None = None) -> dict:
+        ckpt = read_student_checkpoint(path, map_location=map_location or str(self.device))
+        check_student_checkpoint(ckpt, self.meta, path)
+        self.alg.load(ckpt, {"student": True, "teacher": True, "optimizer": True, "iteration": True}, strict)
+        self.current_learning_iteration = int(ckpt["iter"])
+        self.env.load_state_dict(ckpt["env_state"])
+        rng = ckpt.get("rng_state", {})
+        if "torch" in rng:
+            torch.set_rng_state(rng["torch"].cpu())
+        if "cuda" in rng and torch.cuda.is_available() and len(rng["cuda"]) == torch.cuda.device_count():
+            torch.cuda.set_rng_state_all([s.cpu() for s in rng["cuda"]])
+        self.curve = list(ckpt.get("curve", []))
+        return ckpt
+
+
+def curve_summary(curve: list[dict]) -> str:
+    if not curve:
+        return "no iterations"
+    last = curve[-1]
+    goals = [c.get("goals_reached_frac", float("nan")) for c in curve[-10:]]
+    return (f"action loss {last.get('action_loss', float('nan')):.3f}, heading error "
+            f"{last.get('heading_error', float('nan')):.3f} rad, goals reached {statistics.fmean(goals):.2f}")

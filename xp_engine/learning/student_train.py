@@ -1,0 +1,248 @@
+"""``python -m xp_engine.train --student --teacher CKPT [--task parkour_student] [--heading mts]``: DAgger
+distillation of a teacher checkpoint into the depth student (``distill.py``, ``student.py``).
+
+The task is a student preset (``parkour_student``, ``smoke_student``: a teacher task plus the depth camera) or a
+teacher preset, which gets the camera added; the teacher checkpoint must come from that teacher task, with the
+same observation layout and network. Everything a user can get wrong (a missing or unreadable file, a teacher of
+another task or layout, a blind teacher, a depth frame the backbone is not built for, a student checkpoint of
+another run) is checked before the env is built, with a one-line error and exit status 2.
+
+Logs go to ``--log-dir/<run>`` as for the teacher: TensorBoard, ``model_<it>.pt`` (atomic, data only; ``--resume``
+continues exactly: student, teacher, optimizer, GRU state, iteration, env state, random streams), ``config.json``,
+``curve.json`` / ``curve.png`` (action loss, heading error, goals reached, reward), and at the end the deployable
+student in ``exported/`` (TorchScript ``policy.pt``, ``policy.onnx``, ``policy_io.json``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+import time
+
+STUDENT_OF = {"parkour_teacher": "parkour_student", "smoke": "smoke_student"}
+"""Teacher preset -> its student preset (the same task plus the depth camera)."""
+TEACHER_OF = {v: k for k, v in STUDENT_OF.items()}
+
+
+def _fail(msg: str) -> int:
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+def resolve_tasks(task: str):
+    """(student task name, teacher task name, EnvCfg factory) for ``--task``."""
+    from xp_engine.raycast.config import DepthCameraCfg
+    from xp_engine.task.env_cfg import ENV_PRESETS
+
+    if task in TEACHER_OF:
+        return task, TEACHER_OF[task], ENV_PRESETS[task]
+    if task in STUDENT_OF:
+        return STUDENT_OF[task], task, ENV_PRESETS[STUDENT_OF[task]]
+    base = ENV_PRESETS[task]
+
+    def with_depth(num_envs, device):
+        cfg = base(num_envs=num_envs, device=device)
+        return cfg if cfg.depth is not None else dataclasses.replace(cfg, depth=DepthCameraCfg())
+
+    return task, task, with_depth
+
+
+def depth_layout(env_cfg) -> dict:
+    oh, ow = env_cfg.depth.out_size
+    return {"depth": [1, int(oh), int(ow)], "depth_fresh": [1]}
+
+
+def student_io_spec(env, cfg, task: str) -> dict:
+    """The contract of the exported student (``student.DeployableStudent``)."""
+    from xp_engine.learning.student import GRU_HIDDEN, HIDDEN_DIM, LATENT_DIM
+
+    n_pol = int(env.get_observations()["policy"].shape[-1])
+    dc = env.cfg.depth
+    return {
+        "task": task, "kind": "depth_student",
+        "inputs": [
+            {"name": "depth", "shape": ["batch", 1, *dc.out_size],
+             "layout": f"z-depth clipped to [{dc.near_m}, {dc.far_m}] m, normalised d / {dc.far_m} - 0.5 (far = +0.5); "
+                       f"{dc.width} x {dc.height} px, {dc.fov_deg} deg horizontal FOV, crop {list(dc.crop)} "
+                       f"(top, bottom, left, right), bicubic resize; camera at {list(dc.mount_pos_b)} m in the trunk "
+                       f"frame; a new frame every {dc.update_every} policy steps, the previous one"},
+            {"name": "policy", "shape": ["batch", n_pol],
+             "layout": "proprio (53; its heading columns 6:8 are ignored) then history (10 x 53, oldest first, "
+                       "columns 6:8 zeroed); as the teacher's policy_io.json"},
+            {"name": "hidden", "shape": ["batch", HIDDEN_DIM],
+             "layout": f"GRU state ({GRU_HIDDEN}) | held depth latent ({LATENT_DIM}) | held heading / 1.5 (2); zeros "
+                       "at start, then the previous call's hidden_out"},
+            {"name": "fresh", "shape": ["batch", 1],
+             "layout": "1 where depth is a new frame (the rows whose GRU steps), else 0 (hidden kept)"},
+        ],
+        "outputs": [{"name": "actions", "shape": ["batch", int(env.num_actions)]},
+                    {"name": "hidden_out", "shape": ["batch", HIDDEN_DIM]},
+                    {"name": "heading", "shape": ["batch", 2],
+                     "layout": "predicted (delta_yaw, delta_next_yaw) rad, fed to the actor"}],
+        "input_groups": ["depth", "policy", "hidden", "fresh"],
+        "runs_inside": ["depth encoder + GRU", "estimator (base velocity)", "history encoder (latent)"],
+        "num_actions": int(env.num_actions),
+        "action_scale_rad": float(env.task_cfg.action_scale),
+        "action_clip": float(env.task_cfg.action_clip),
+        "default_joint_pos_rad": [float(v) for v in env.sim.cfg.default_joint_pos_rad],
+        "joint_order": "FR, FL, RR, RL x (hip, thigh, calf)",
+        "policy_dt_s": float(env.step_dt),
+        "q_target": "default_joint_pos_rad + action_scale_rad * clip(action, -action_clip, action_clip)",
+        "heading_mode_in_training": cfg.heading,
+    }
+
+
+def run_student(args) -> int:
+    """The ``--student`` branch of ``xp_engine.train.main`` (its argparse Namespace)."""
+    from xp_engine.sim.physics import resolve_device
+    from xp_engine.task.env_cfg import ENV_PRESETS
+
+    try:
+        device = resolve_device(args.device)
+    except ValueError as err:
+        return _fail(f"--device: {err}")
+    cuda = device.startswith("cuda")
+    task = args.task or ("parkour_student" if cuda else "smoke_student")
+    if task not in ENV_PRESETS:
+        return _fail(f"--task {task!r} is not a preset ({sorted(ENV_PRESETS)})")
+    num_envs = args.num_envs if args.num_envs is not None else (1024 if cuda else 4)
+    iters = args.max_iterations if args.max_iterations is not None else (5000 if cuda else 2)
+    if num_envs < 1:
+        return _fail(f"--num-envs must be >= 1, got {num_envs}")
+    if iters < 1:
+        return _fail(f"--max-iterations must be >= 1, got {iters}")
+    if args.max_minutes is not None and not args.max_minutes > 0:
+        return _fail(f"--max-minutes must be > 0, got {args.max_minutes}")
+    if args.save_interval is not None and args.save_interval < 1:
+        return _fail(f"--save-interval must be >= 1, got {args.save_interval}")
+    heading = getattr(args, "heading", None) or "mts"
+    if not args.teacher and not args.resume:
+        return _fail("--student needs --teacher CKPT (a teacher checkpoint of xp_engine.train), or --resume a "
+                     "student checkpoint")
+
+    from xp_engine.learning.distill import (
+        StudentCfg,
+        check_student_checkpoint,
+        read_student_checkpoint,
+        student_meta,
+    )
+    from xp_engine.learning.ppo import PPOCfg
+    from xp_engine.learning.runner import check_checkpoint, checkpoint_meta, read_checkpoint
+    from xp_engine.learning.student import DEPTH_SHAPE
+    from xp_engine.train import _json_default, _writable_dir, expected_obs_layout, sweep_stale_files
+
+    why = _writable_dir(args.log_dir)
+    if why:
+        return _fail(f"--log-dir {args.log_dir!r}: {why}")
+    task, teacher_task, make_cfg = resolve_tasks(task)
+    env_cfg = dataclasses.replace(make_cfg(num_envs=num_envs, device=device), seed=args.seed)
+    if args.contact_path:
+        env_cfg = dataclasses.replace(env_cfg, sim=dataclasses.replace(env_cfg.sim, contact_path=args.contact_path))
+    if env_cfg.task.blind:
+        return _fail(f"--task {task!r} is blind: the depth student replaces a teacher's scandots")
+    if (1, *env_cfg.depth.out_size) != DEPTH_SHAPE:
+        return _fail(f"--task {task!r}: the depth frame is {list(env_cfg.depth.out_size)} (H x W); the student's "
+                     f"depth backbone is built for {list(DEPTH_SHAPE[1:])}")
+
+    # the teacher checkpoint: readable, of the teacher task, same layout and network
+    teacher_ckpt = None
+    ppo_cfg = PPOCfg()
+    if args.teacher and not args.resume:
+        try:
+            teacher_ckpt = read_checkpoint(args.teacher)
+        except ValueError as err:
+            return _fail(f"--teacher: {err}")
+        tmeta = teacher_ckpt["meta"]
+        if tmeta.get("task") != teacher_task:
+            return _fail(f"--teacher {args.teacher!r} is a teacher of task {tmeta.get('task')!r}; --task {task!r} "
+                         f"distills a teacher of task {teacher_task!r}")
+        ppo_cfg = ppo_cfg.replace(obs_normalization=bool(tmeta.get("obs_normalization", True)))
+        try:
+            check_checkpoint(teacher_ckpt, checkpoint_meta(expected_obs_layout(env_cfg), ppo_cfg, teacher_task),
+                             args.teacher)
+        except ValueError as err:
+            return _fail(f"--teacher: {err}")
+    layout = {**expected_obs_layout(env_cfg), **depth_layout(env_cfg)}
+    cfg = StudentCfg(heading=heading, teacher=ppo_cfg)
+    if args.save_interval:
+        cfg = cfg.replace(save_interval=args.save_interval)
+    if not cuda:
+        cfg = cfg.replace(num_steps_per_env=10)  # 2 frames per iteration: CPU smoke runs
+    if args.resume:
+        try:
+            ck = read_student_checkpoint(args.resume)
+            tnorm = bool(ck["meta"].get("teacher_obs_normalization", True))
+            cfg = cfg.replace(teacher=ppo_cfg.replace(obs_normalization=tnorm))
+            check_student_checkpoint(ck, student_meta(layout, cfg, task, teacher_task), args.resume)
+        except ValueError as err:
+            return _fail(f"--resume: {err}")
+        del ck
+    meta = student_meta(layout, cfg, task, teacher_task)
+    if args.run_name is not None and (not args.run_name or os.sep in args.run_name or args.run_name in (".", "..")):
+        return _fail(f"--run-name must be a plain folder name, got {args.run_name!r}")
+    if args.run_name is None and args.resume:
+        log_dir = os.path.dirname(os.path.abspath(args.resume))
+    else:
+        run = args.run_name or time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{task}_{heading}"
+        log_dir = os.path.join(args.log_dir, run)
+        if os.path.exists(log_dir):
+            return _fail(f"--run-name: run folder {log_dir!r} exists already; pick another name, or --resume one of "
+                         "its checkpoints to continue it")
+    sweep_stale_files(args.log_dir)
+
+    import torch
+
+    from xp_engine.learning.distill import StudentRunner, curve_summary
+    from xp_engine.learning.policy_io import RUN_CONFIG_FILE, write_json_atomic
+    from xp_engine.task.env import ParkourEnv
+
+    torch.manual_seed(args.seed)
+    if cuda:
+        torch.backends.cuda.matmul.allow_tf32 = True
+        torch.backends.cudnn.allow_tf32 = True
+    os.makedirs(log_dir, exist_ok=True)
+    write_json_atomic({"task": task, "teacher_task": teacher_task, "kind": "depth_student", "env": env_cfg,
+                       "student": cfg, "args": vars(args)}, os.path.join(log_dir, RUN_CONFIG_FILE),
+                      default=_json_default)
+    print(f"[xp_engine.train --student] task={task} teacher={args.teacher} heading={heading} num_envs={num_envs} "
+          f"iterations={iters} steps/iteration={cfg.num_steps_per_env} device={device} log_dir={log_dir}", flush=True)
+    t0 = time.perf_counter()
+    env = ParkourEnv(env_cfg)
+    print(f"[xp_engine.train --student] env built in {time.perf_counter() - t0:.1f} s")
+    runner = StudentRunner(env, cfg, log_dir=log_dir, device=str(env.device), meta=meta)
+    if args.resume:
+        runner.load(args.resume)
+        runner.current_learning_iteration += 1
+        print(f"[xp_engine.train --student] resumed from {args.resume}: continuing at iteration "
+              f"{runner.current_learning_iteration}")
+    else:
+        try:
+            runner.load_teacher(teacher_ckpt)
+        except ValueError as err:
+            return _fail(f"--teacher {args.teacher!r}: {err}")
+    start_it = runner.current_learning_iteration
+    frames0 = env._depth.frames_rendered
+    if cuda:
+        torch.cuda.reset_peak_memory_stats()
+    t1 = time.perf_counter()
+    runner.learn(num_learning_iterations=iters, init_at_random_ep_len=not args.resume, max_minutes=args.max_minutes)
+    dt = time.perf_counter() - t1
+    done = runner.current_learning_iteration - start_it + 1
+    steps = done * cfg.num_steps_per_env * num_envs
+    frames = (env._depth.frames_rendered - frames0) * num_envs
+    if cuda:
+        print(f"[xp_engine.train --student] peak GPU memory (torch allocator) "
+              f"{torch.cuda.max_memory_allocated() / 2**30:.2f} GiB")
+    print(f"[xp_engine.train --student] {done} iterations, {steps} env steps in {dt:.1f} s ({steps / dt:,.0f} env "
+          f"steps/s, {frames / dt:,.0f} depth frames/s); {curve_summary(runner.curve)}")
+    if not args.no_export:
+        from xp_engine.learning.export import export_deployable
+
+        out = export_deployable(runner.alg.get_policy(), os.path.join(log_dir, "exported"),
+                                io_spec=student_io_spec(env, cfg, task))
+        if "onnx_error" in out:
+            print(f"[xp_engine.train --student] ONNX export failed ({out['onnx_error']}); TorchScript written")
+        print(f"[xp_engine.train --student] exported the deployable student to {os.path.join(log_dir, 'exported')}")
+    print(f"[xp_engine.train --student] done: checkpoints, curve and TensorBoard logs in {log_dir}")
+    return 0
