@@ -1,0 +1,280 @@
+"""The depth student (issue 18): depth observations, the model, DAgger distillation, CLI, export, bad inputs (CPU)."""
+
+import dataclasses
+import os
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from xp_engine import train
+from xp_engine.learning.distill import StudentCfg, StudentRunner, student_meta
+from xp_engine.learning.runner import read_checkpoint
+from xp_engine.learning.student import HIDDEN_DIM, DepthStudent, heading_fed
+from xp_engine.learning.student_train import depth_layout
+from xp_engine.task import env_cfg as E
+
+STEPS = 10
+
+
+@pytest.fixture(scope="module")
+def teacher_ckpt(tmp_path_factory):
+    tmp = str(tmp_path_factory.mktemp("teacher"))
+    assert train.main(["--task", "smoke", "--num-envs", "4", "--device", "cpu", "--max-iterations", "1",
+                       "--log-dir", tmp, "--run-name", "t", "--no-export"]) == 0
+    return os.path.join(tmp, "t", "model_0.pt")
+
+
+def _student(heading="mts", reset_on_done=False, n=3):
+    obs = TensorDict({"policy": torch.randn(n, 583), "depth": torch.rand(n, 1, 58, 87) - 0.5,
+                      "depth_fresh": torch.ones(n, 1)}, batch_size=[n])
+    cfg = StudentCfg(heading=heading, reset_on_done=reset_on_done).student_cfg()
+    cfg.pop("class_name")
+    return DepthStudent(obs, {"student": ["policy", "depth", "depth_fresh"]}, "student", 12, **cfg), obs
+
+
+# ------------------------------------------------------------------------------------------- model only
+def test_heading_modes_feed_what_they_say():
+    pred = torch.tensor([[0.1, 0.2], [0.5, -0.3], [1.2, 0.0], [-0.9, 0.4]])
+    oracle = torch.tensor([[0.2, 0.1], [1.3, 0.3], [0.5, 0.7], [-0.8, -1.0]])
+    assert torch.equal(heading_fed("oracle", pred, oracle), oracle)
+    assert torch.equal(heading_fed("mask", pred, oracle), torch.zeros(4, 2))
+    assert torch.equal(heading_fed("both", pred, oracle), pred)
+    # mts: |pred - oracle| < 0.6 on delta_yaw -> prediction (rows 0, 3), else the oracle (rows 1: 0.8, 2: 0.7)
+    assert torch.equal(heading_fed("mts", pred, oracle), torch.stack([pred[0], oracle[1], oracle[2], pred[3]]))
+    # mts-code: oracle delta_yaw < 0.6 (signed) -> prediction (rows 0, 2, 3)
+    assert torch.equal(heading_fed("mts-code", pred, oracle), torch.stack([pred[0], oracle[1], pred[2], pred[3]]))
+    with pytest.raises(ValueError):
+        heading_fed("bogus", pred, oracle)
+
+
+@pytest.mark.parametrize("mode", ["mts", "mts-code", "both", "mask", "oracle"])
+def test_student_policy_input_carries_the_mode_heading(mode):
+    """A held (constructed) prediction, no new frame: the actor's proprio columns 6:8 are what the mode says."""
+    s, obs = _student(mode)
+    pred = torch.tensor([[0.3, -0.2], [0.9, 0.1], [-1.2, 0.6]])
+    held = torch.zeros(3, 34)
+    held[:, 32:] = pred / 1.5
+    s.reset(hidden_state=(torch.zeros(1, 3, 512), held))
+    obs["policy"][:, 6:8] = torch.tensor([[0.5, 0.0], [0.1, 0.2], [1.0, 0.6]])
+    s.frame_hint = False
+    with torch.no_grad():
+        latent = s.get_latent(obs)
+    fed = latent[:, 6:8] * s.policy_scale[6:8] + s.policy_mean[6:8]
+    expect = heading_fed(mode, pred, obs["policy"][:, 6:8])
+    assert torch.allclose(fed, expect, atol=1e-5)
+    assert torch.allclose(s.yaw_pred, pred, atol=1e-6)
+    assert torch.equal(latent[:, 53:85], held[:, :32])  # the held depth latent in the scan-latent slots
+
+
+def test_gru_runs_only_on_fresh_frames_and_reset_decision():
+    s, obs = _student("both", reset_on_done=False)
+    with torch.no_grad():
+        s.frame_hint = True
+        s(obs)
+        h1 = s.get_hidden_state()
+        s.frame_hint = False
+        obs2 = obs.clone()
+        obs2["depth"] = torch.rand(3, 1, 58, 87) - 0.5
+        s(obs2)
+        assert s.get_hidden_state()[0] is h1[0]  # held: no GRU step without a new frame
+        # per-env masked update without a hint: only the fresh rows step
+        obs2["depth_fresh"] = torch.tensor([[1.0], [0.0], [1.0]])
+        s.frame_hint = None
+        s(obs2)
+        h2 = s.get_hidden_state()
+        assert torch.equal(h2[0][:, 1], h1[0][:, 1]) and not torch.equal(h2[0][:, 0], h1[0][:, 0])
+        # the decision: the reference never resets the GRU on episode ends (default) ...
+        s.reset(torch.tensor([1, 0, 0]))
+        assert torch.equal(s.get_hidden_state()[0], h2[0])
+        # ... reset_on_done=True zeroes the ended envs only
+        s.reset_on_done = True
+        s.reset(torch.tensor([1, 0, 0]))
+        h3, held3 = s.get_hidden_state()
+        assert torch.all(h3[:, 0] == 0) and torch.all(held3[0] == 0) and torch.equal(h3[:, 1:], h2[0][:, 1:])
+
+
+def test_bad_depth_resolution_is_rejected_by_the_model():
+    obs = TensorDict({"policy": torch.zeros(2, 583), "depth": torch.zeros(2, 1, 60, 106),
+                      "depth_fresh": torch.ones(2, 1)}, batch_size=[2])
+    with pytest.raises(ValueError, match="58 x 87"):
+        DepthStudent(obs, {"student": ["policy", "depth", "depth_fresh"]}, "student", 12)
+
+
+def test_teacher_input_order_is_explicit():
+    cfg = StudentCfg().to_rsl_rl()
+    assert cfg["obs_groups"]["teacher"] == ["policy", "scandots", "privileged"]
+    assert cfg["teacher"]["hist_encoding"] is True
+    assert cfg["student"]["distribution_cfg"]["learn_std"] is False
+    assert E.smoke().depth is None and E.parkour_teacher(num_envs=1).depth is None  # the teacher pays nothing
+
+
+# ------------------------------------------------------------------------------------------- on the env
+@pytest.fixture(scope="module")
+def rollout(teacher_ckpt):
+    """A StudentRunner on smoke_student (2 envs) with the teacher loaded, one rollout of STEPS steps driven like
+    rsl-rl's loop; records what the student acted on and the teacher's labels, step by step."""
+    from xp_engine.task.env import ParkourEnv
+
+    env_cfg = E.smoke_student(num_envs=2, device="cpu")
+    env = ParkourEnv(env_cfg)
+    cfg = StudentCfg(num_steps_per_env=STEPS, heading="mts")
+    meta = student_meta({**train.expected_obs_layout(env_cfg), **depth_layout(env_cfg)}, cfg, "smoke_student", "smoke")
+    runner = StudentRunner(env, cfg, log_dir=None, device="cpu", meta=meta)
+    runner.load_teacher(read_checkpoint(teacher_ckpt))
+    alg = runner.alg
+    alg.train_mode()
+    seen, labels, fresh_host, counters = [], [], [], []
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for _ in range(STEPS):
+            seen.append(obs.clone())
+            labels.append(alg.teacher(obs).clone())
+            fresh_host.append(env._depth.fresh)
+            actions = alg.act(obs)
+            obs, rew, dones, extras = env.step(actions)
+            counters.append(env.common_step_counter)
+            alg.process_env_step(obs, rew, dones, extras)
+    return runner, seen, labels, fresh_host, counters
+
+
+def test_stored_inputs_and_labels_are_those_of_their_step(rollout):
+    runner, seen, labels, fresh_host, counters = rollout
+    st = runner.alg.storage
+    assert st.step == STEPS
+    for t in range(STEPS):
+        for key in ("policy", "scandots", "privileged", "depth", "depth_fresh"):
+            assert torch.equal(st.observations[key][t], seen[t][key]), (t, key)
+        assert torch.equal(st.privileged_actions[t], labels[t]), t
+    # a new frame on the first obs and every 5th step after, exactly the host flags the student used
+    assert fresh_host == [True] + [c % 5 == 0 for c in counters[:-1]]
+    assert [bool(seen[t]["depth_fresh"].all()) for t in range(STEPS)] == fresh_host
+    assert [bool(seen[t]["depth_fresh"].any()) for t in range(STEPS)] == fresh_host
+    assert runner.alg._fresh_log == fresh_host
+    # the depth group holds the previous frame between refreshes, in [-0.5, 0.5]
+    d = torch.stack([s["depth"] for s in seen])
+    assert d.shape == (STEPS, 2, 1, 58, 87) and float(d.min()) >= -0.5 - 1e-6 and float(d.max()) <= 0.5 + 1e-6
+    for t in range(1, STEPS):
+        if not fresh_host[t]:
+            assert torch.equal(d[t], d[t - 1]), t
+
+
+def test_replay_reproduces_the_rollout_and_exports_match(rollout, tmp_path):
+    """The replay (with gradients) computes the actions the student took (up to its tiny std); the TorchScript
+    and ONNX exports match PyTorch on the recorded inputs, step by step with the hidden state passed along."""
+    import onnxruntime as ort
+
+    from xp_engine.learning.export import export_deployable
+
+    runner, seen, labels, fresh_host, _ = rollout
+    alg = runner.alg
+    st = alg.storage
+    student = alg.get_policy()
+    # the replay's deterministic actions vs the sampled ones (std 1e-3)
+    saved = student.get_hidden_state()
+    h0 = alg._h0
+    student.reset(hidden_state=(h0[0].clone(), h0[1].clone())) if h0 is not None else student.reset()
+    with torch.no_grad():
+        for t in range(STEPS):
+            student.frame_hint = fresh_host[t]
+            a = student(st.observations[t])
+            assert torch.allclose(a, st.actions[t], atol=1e-2), t
+    student.frame_hint = None
+    out = export_deployable(student, str(tmp_path))
+    assert "onnx" in out, out
+    jit = torch.jit.load(out["torchscript"])
+    sess = ort.InferenceSession(out["onnx"])
+    heading = student.heading
+    student.heading = "both"  # the export always feeds the prediction
+    try:
+        student.reset()
+        h_jit = torch.zeros(2, HIDDEN_DIM)
+        h_onnx = np.zeros((2, HIDDEN_DIM), np.float32)
+        with torch.no_grad():
+            for t in range(STEPS):
+                obs = seen[t]
+                ref = student(obs)
+                a_j, h_jit, y_j = jit(obs["depth"], obs["policy"], h_jit, obs["depth_fresh"])
+                a_o, h_onnx, y_o = sess.run(None, {"depth": obs["depth"].numpy(), "policy": obs["policy"].numpy(),
+                                                   "hidden": h_onnx, "fresh": obs["depth_fresh"].numpy()})
+                assert torch.allclose(a_j, ref, atol=1e-5), t
+                assert np.allclose(a_o, ref.numpy(), atol=1e-4), t
+                assert torch.allclose(y_j, student.yaw_pred, atol=1e-5)
+        # batch size free: one row alone gives the same as in the batch
+        with torch.no_grad():
+            a1, _, _ = jit(seen[0]["depth"][:1], seen[0]["policy"][:1], torch.zeros(1, HIDDEN_DIM),
+                           seen[0]["depth_fresh"][:1])
+            a2, _, _ = jit(seen[0]["depth"], seen[0]["policy"], torch.zeros(2, HIDDEN_DIM), seen[0]["depth_fresh"])
+        assert torch.allclose(a1, a2[:1], atol=1e-5)
+    finally:
+        student.heading = heading
+        student.reset(hidden_state=saved)
+
+
+def test_loss_falls_on_a_fixed_batch(rollout):
+    runner = rollout[0]
+    alg = runner.alg
+    for group in alg.optimizer.param_groups:  # a fixed batch of 20 samples: a smaller step than the run's 1e-3
+        group["lr"] = 1e-4
+    losses = []
+    for _ in range(12):
+        loss = alg.update()  # clears only the cursor: the same window is replayed from the same start state
+        losses.append(loss["action"] + loss["heading"])
+    assert all(np.isfinite(losses))
+    assert max(losses[-3:]) < losses[0] * 0.8, losses
+
+
+# ------------------------------------------------------------------------------------------- CLI
+def _student_args(tmp, teacher, *extra):
+    return ["--student", "--teacher", teacher, "--task", "smoke_student", "--num-envs", "2", "--device", "cpu",
+            "--log-dir", tmp, *extra]
+
+
+def test_two_iteration_run_writes_a_checkpoint_that_resumes(teacher_ckpt, tmp_path):
+    tmp = str(tmp_path)
+    assert train.main(_student_args(tmp, teacher_ckpt, "--max-iterations", "2", "--run-name", "s")) == 0
+    run = tmp_path / "s"
+    for name in ("model_1.pt", "curve.png", "curve.json", "config.json", "exported/policy.pt", "exported/policy.onnx",
+                 "exported/policy_io.json"):
+        assert (run / name).is_file(), name
+    ck = torch.load(run / "model_1.pt", weights_only=True)
+    assert ck["iter"] == 1 and ck["meta"]["kind"] == "depth_student" and len(ck["curve"]) == 2
+    assert {"action_loss", "heading_error", "goals_reached_frac"} <= set(ck["curve"][-1])
+    assert train.main(["--student", "--resume", str(run / "model_1.pt"), "--task", "smoke_student", "--num-envs", "2",
+                       "--device", "cpu", "--max-iterations", "1", "--log-dir", tmp, "--no-export"]) == 0
+    ck2 = torch.load(run / "model_2.pt", weights_only=True)
+    assert ck2["iter"] == 2 and len(ck2["curve"]) == 3
+    assert torch.equal(ck2["teacher_state_dict"]["mlp.0.weight"], ck["teacher_state_dict"]["mlp.0.weight"])
+
+
+def _one_line_error(capsys, rc, needle):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and err[0].startswith("error:") and needle in err[0], err
+
+
+def test_bad_inputs(teacher_ckpt, tmp_path, capsys, monkeypatch):
+    tmp = str(tmp_path)
+    _one_line_error(capsys, train.main(_student_args(tmp, str(tmp_path / "missing.pt"))), "does not exist")
+    _one_line_error(capsys, train.main(["--student", "--task", "smoke_student", "--device", "cpu", "--log-dir", tmp]),
+                    "--teacher")
+    # a teacher of another task
+    _one_line_error(capsys, train.main(["--student", "--teacher", teacher_ckpt, "--task", "parkour_student",
+                                        "--device", "cpu", "--log-dir", tmp]), "task 'smoke'")
+    # a teacher of another layout
+    ck = torch.load(teacher_ckpt, weights_only=True)
+    ck["meta"]["obs_layout"]["policy"] = 53 * 21
+    bad = str(tmp_path / "other_layout.pt")
+    torch.save(ck, bad)
+    _one_line_error(capsys, train.main(_student_args(tmp, bad)), "obs_layout")
+    # a teacher checkpoint passed as a student one
+    _one_line_error(capsys, train.main(["--student", "--resume", teacher_ckpt, "--device", "cpu", "--log-dir", tmp]),
+                    "depth-student")
+    # a depth resolution the backbone is not built for
+    def wrong_depth(num_envs=4, device=None):
+        cfg = E.smoke_student(num_envs, device)
+        return dataclasses.replace(cfg, depth=dataclasses.replace(cfg.depth, out_size=(60, 106)))
+
+    monkeypatch.setitem(E.ENV_PRESETS, "smoke_student", wrong_depth)
+    _one_line_error(capsys, train.main(_student_args(tmp, teacher_ckpt)), "built for [58, 87]")
+    assert not any(p.name.endswith("_mts") for p in tmp_path.iterdir())  # nothing was started
