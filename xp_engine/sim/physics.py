@@ -344,7 +344,7 @@ class PhysicsCore:
                                          request_contact_attributes=False)
 
     def _bind_views(self) -> None:
-        n, c, d, b, j = self.num_envs, self.coords_per_env, self.dofs_per_env, self.bodies_per_env, self.num_joints
+        n, c, d, b = self.num_envs, self.coords_per_env, self.dofs_per_env, self.bodies_per_env
         t = wp.to_torch
         q = t(self.state_0.joint_q).view(n, c)
         qd = t(self.state_0.joint_qd).view(n, d)
