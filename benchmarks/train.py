@@ -29,6 +29,8 @@ VARIANTS = {
     "bf16": {"use_mixed_precision": True},
     "compile": {"torch_compile_mode": "default"},
     "no_obs_norm": {"obs_normalization": False},
+    "graph": {"graph_update": True},
+    "two_pass": {"separate_extra_pass": True},
 }
 
 

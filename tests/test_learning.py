@@ -102,8 +102,24 @@ def test_estimator_loss_falls_on_a_fixed_batch(env, capsys):
     runner.learn(1)
     capsys.readouterr()
     alg = runner.alg
-    losses = [alg._update_estimator_and_history()["estimator"] for _ in range(40)]
+    losses = [float(alg._update_estimator_and_history()[0]) for _ in range(40)]
     assert losses[-1] < 0.5 * losses[0]
+
+
+@pytest.mark.parametrize("separate", [False, True])
+def test_estimator_trains_in_the_update_and_ppo_leaves_it_alone(env, capsys, separate):
+    """The estimator moves in every update (its own loss) and the history encoder only on history iterations,
+    in both update layouts; the PPO loss alone never moves either."""
+    runner = make_runner(env, CFG.replace(separate_extra_pass=separate))
+    alg = runner.alg
+    est0 = [p.detach().clone() for p in alg.actor.estimator.parameters()]
+    hist0 = [p.detach().clone() for p in alg.actor.history_encoder.parameters()]
+    alg.iteration = 1
+    runner.learn(1)
+    capsys.readouterr()
+    assert not all(torch.equal(a, b) for a, b in zip(est0, alg.actor.estimator.parameters()))
+    assert all(torch.equal(a, b) for a, b in zip(hist0, alg.actor.history_encoder.parameters()))
+    assert runner.curve and alg.counter == 1
 
 
 def test_history_encoder_trains_only_on_history_iterations(env, capsys):
@@ -131,6 +147,7 @@ def test_resume_restores_levels_counter_optimizers_and_roa_state(tmp_path, capsy
     resumed.load(str(tmp_path / "ckpt.pt"))
     capsys.readouterr()
     assert torch.equal(env_b.terrain_levels, torch.tensor([1, 0, 1, 1]))
+    assert torch.equal(env_b.last_goals_frac, env_a.last_goals_frac)  # logged statistics go on too
     assert env_b.common_step_counter == env_a.common_step_counter == 3 * CFG.num_steps_per_env
     # respawned on the restored levels
     assert torch.equal(env_b.env_origin_w, env_b.spawn_w[env_b.terrain_levels, env_b.terrain_cols])
@@ -217,3 +234,39 @@ def test_deployable_export_matches_the_pytorch_actor(env, tmp_path):
 def test_actor_rejects_a_foreign_layout(env):
     with pytest.raises(ValueError, match="obs_groups"):
         build_actor(env, CFG.replace(actor_obs_groups=("scandots", "policy", "privileged")))
+
+
+def test_graph_update_staging_matches_the_eager_update(env, capsys):
+    """The CUDA-graph update's staged minibatches (flat buffers, gathered by a static index) give the same
+    parameters as the eager update from the same rollout and permutation; on the CPU the capture itself is
+    skipped (``use_graphs=False``), the rest is the code the graphs replay."""
+    import copy
+
+    from xp_engine.learning.graph_update import GraphedUpdate
+
+    runner = make_runner(env)
+    runner.learn(1)
+    capsys.readouterr()
+    alg = runner.alg
+    alg.storage.step = CFG.num_steps_per_env  # the last rollout is still in storage: update it twice
+    state = copy.deepcopy((alg.actor.state_dict(), alg.critic.state_dict(), alg.optimizer.state_dict(),
+                           alg.estimator_optimizer.state_dict(), alg.history_optimizer.state_dict(),
+                           float(alg._lr_t), alg.counter, alg.iteration))
+    torch.manual_seed(7)
+    eager = alg.update()
+    eager_params = [p.detach().clone() for p in alg.actor.parameters()]
+    alg.actor.load_state_dict(state[0])
+    alg.critic.load_state_dict(state[1])
+    alg.optimizer.load_state_dict(state[2])
+    alg.estimator_optimizer.load_state_dict(state[3])
+    alg.history_optimizer.load_state_dict(state[4])
+    alg._lr_t = alg.optimizer.param_groups[0]["lr"] = torch.tensor(state[5])
+    alg.counter, alg.iteration = state[6], state[7]
+    alg.storage.step = CFG.num_steps_per_env
+    alg._graphs = GraphedUpdate(alg, use_graphs=False)
+    torch.manual_seed(7)
+    staged = alg.update()
+    for a, b in zip(eager_params, alg.actor.parameters()):
+        torch.testing.assert_close(b, a, rtol=1e-5, atol=1e-6)
+    for key in ("value", "surrogate", "kl", "estimator"):
+        assert staged[key] == pytest.approx(eager[key], rel=1e-4, abs=1e-7)

@@ -59,6 +59,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--obs-normalization", choices=("on", "off"), default=None,
                    help="empirical observation normalization (default on; the reference has none)")
     p.add_argument("--mixed-precision", action="store_true", help="bf16 autocast in the PPO update")
+    p.add_argument("--graph-update", action="store_true",
+                   help="replay each PPO minibatch step as a CUDA graph (one GPU; PPOCfg.graph_update)")
     p.add_argument("--compile", default=None, choices=("default", "max-autotune-no-cudagraphs"),
                    help="torch.compile the actor and critic")
     p.add_argument("--no-export", action="store_true", help="skip the TorchScript/ONNX export at the end")
@@ -176,6 +178,8 @@ def _train_teacher(args: argparse.Namespace):
         ppo_cfg = ppo_cfg.replace(use_mixed_precision=True)
     if args.compile:
         ppo_cfg = ppo_cfg.replace(torch_compile_mode=args.compile)
+    if args.graph_update:
+        ppo_cfg = ppo_cfg.replace(graph_update=True)
     meta = checkpoint_meta(expected_obs_layout(env_cfg), ppo_cfg, task)
 
     # Everything a user can get wrong is checked before the env is built and before any folder is made.
@@ -228,7 +232,9 @@ def _train_teacher(args: argparse.Namespace):
               f"{runner.current_learning_iteration} (mean terrain level {float(env.terrain_levels.float().mean()):.2f})")
     start_it = runner.current_learning_iteration
     t1 = time.perf_counter()
-    runner.learn(num_learning_iterations=iters, init_at_random_ep_len=not args.resume, max_minutes=args.max_minutes)
+    # random episode lengths on a resume too: every env was just respawned, and episodes that all end together
+    # would make the rollouts (and the logged reward) oscillate for hundreds of iterations
+    runner.learn(num_learning_iterations=iters, init_at_random_ep_len=True, max_minutes=args.max_minutes)
     done = runner.current_learning_iteration - start_it + 1
     steps = done * ppo_cfg.num_steps_per_env * num_envs * world
     dt = time.perf_counter() - t1

@@ -45,8 +45,12 @@ class PPOCfg:
     estimator_lr: float = 1.0e-4
     history_lr: float = 2.0e-4
     update_with_true_state: bool = False
+    separate_extra_pass: bool = False
+    """Train estimator and history encoder in their own pass after the PPO epochs (roa.py)."""
     # speed options (measured in benchmarks/RESULTS.md)
     fused_optimizer: bool = True
+    graph_update: bool = False
+    """Replay each PPO minibatch step as a CUDA graph (one GPU; graph_update.py)."""
     use_mixed_precision: bool = False
     torch_compile_mode: str | None = None
     tf32: bool = True
@@ -93,7 +97,8 @@ class PPOCfg:
                           "priv_reg_coef_schedule": list(self.priv_reg_coef_schedule),
                           "dagger_update_freq": self.dagger_update_freq, "estimator_lr": self.estimator_lr,
                           "history_lr": self.history_lr, "update_with_true_state": self.update_with_true_state,
-                          "fused_optimizer": self.fused_optimizer},
+                          "fused_optimizer": self.fused_optimizer, "separate_extra_pass": self.separate_extra_pass,
+                          "graph_update": self.graph_update},
             "actor": self.actor_cfg(),
             "critic": {"class_name": "MLPModel", "hidden_dims": list(self.critic_hidden_dims), "activation": "elu",
                        "obs_normalization": self.obs_normalization},

@@ -9,8 +9,10 @@ https://github.com/chengxuxin/extreme-parkour, ``PPO.update`` / ``update_dagger`
 - **History encoder update** on every ``dagger_update_freq``-th iteration (the rollout of that iteration acts with
   the history latent): ``mean ||sg(z_priv) - z_hist||_2`` with its own Adam (lr 2e-4, clip 1).
 - **Estimator regression** every minibatch: MSE of ``estimator(proprio)`` to the true priv_explicit, own Adam
-  (lr 1e-4, clip 1). Neither loss depends on the PPO parameters, so both run in one pass over the same number of
-  minibatches after the PPO epochs, which keeps the actor's inputs fixed during the PPO epochs.
+  (lr 1e-4, clip 1). Both run inside the PPO minibatch loop, as in the reference: the estimate and the history
+  latent enter the PPO and ROA terms detached, so the three losses touch disjoint parameters and one forward and
+  one backward per minibatch serve the three optimizers. ``separate_extra_pass=True`` instead trains the two after
+  the PPO epochs, over as many minibatches, keeping the actor's inputs fixed during the PPO epochs.
 - The update uses the actor inputs the rollout acted on (estimated velocity, and the history latent on history
   iterations), so the PPO ratio is exactly 1 before the first gradient step. The reference instead recomputes the
   log-probabilities with the true velocity and the privileged latent; ``update_with_true_state=True`` does that.
@@ -46,12 +48,17 @@ class ROAPPO(PPO):
         update_with_true_state: recompute the PPO log-probabilities with the true velocity and the privileged
             latent, as the reference does (the ratio is then not 1 before the first step).
         fused_optimizer: fused Adam on CUDA (a measured option).
+        separate_extra_pass: train the estimator and the history encoder in a pass of their own after the PPO
+            epochs (the actor's inputs then stay fixed during them) instead of in the PPO minibatch loop, as the
+            reference does (one forward and one backward serve all three losses).
+        graph_update: on one CUDA GPU, replay each minibatch step as a CUDA graph (``graph_update.py``); the
+            update is then bound by the GPU instead of kernel launches.
     """
 
     def __init__(self, actor, critic, storage, *, priv_reg_coef_schedule=(0.0, 0.1, 2000.0, 3000.0),
                  dagger_update_freq: int = 20, estimator_lr: float = 1e-4, history_lr: float = 2e-4,
                  extra_grad_clip: float = 1.0, update_with_true_state: bool = False, fused_optimizer: bool = True,
-                 **kwargs):
+                 separate_extra_pass: bool = False, graph_update: bool = False, **kwargs):
         for name in ("history_encoder", "priv_encoder", "estimator", "split"):
             if not hasattr(actor, name):
                 raise ValueError(f"ROAPPO needs a ParkourActor (xp_engine.learning.teacher), got {type(actor).__name__}"
@@ -67,12 +74,16 @@ class ROAPPO(PPO):
         self.dagger_update_freq = int(dagger_update_freq)
         self.extra_grad_clip = float(extra_grad_clip)
         self.update_with_true_state = bool(update_with_true_state)
+        self.separate_extra_pass = bool(separate_extra_pass)
         self.counter = 0
         """ROA schedule counter: +1 per update, +1 per history-encoder update (the reference's)."""
         self.iteration = 0
         """Learning iterations completed (history iterations are those with ``iteration % freq == 0``)."""
         cuda = torch.device(self.device).type == "cuda"
+        graph_update = bool(graph_update) and cuda and not self.is_multi_gpu and not self.separate_extra_pass
         fused = dict(fused=True) if (cuda and fused_optimizer) else dict(foreach=False)
+        if graph_update:
+            fused = dict(fused=True, capturable=True)
         self._lr_t = torch.tensor(float(self.learning_rate), device=self.device)
         raw = self._raw_actor
         skip = {id(p) for m in (raw.history_encoder, raw.estimator) for p in m.parameters()}
@@ -80,6 +91,13 @@ class ROAPPO(PPO):
         self.optimizer = torch.optim.Adam(ppo_params, lr=self._lr_t, **fused)
         self.estimator_optimizer = torch.optim.Adam(raw.estimator.parameters(), lr=estimator_lr, **fused)
         self.history_optimizer = torch.optim.Adam(raw.history_encoder.parameters(), lr=history_lr, **fused)
+        self._groups = self._param_groups()
+        self._coef_t = torch.zeros((), device=self.device)
+        self._graphs = None
+        if graph_update:
+            from xp_engine.learning.graph_update import GraphedUpdate
+
+            self._graphs = GraphedUpdate(self)
 
     # ----------------------------------------------------------------------------------- lr on the device
     @property
@@ -127,12 +145,120 @@ class ROAPPO(PPO):
 
     # ----------------------------------------------------------------------------------- update
     def update(self) -> dict[str, float]:
+        if self.separate_extra_pass:
+            return self._update_two_passes()
+        actor = self._raw_actor
+        if self.update_with_true_state:
+            actor.hist_encoding, actor.use_estimator = False, False
+        coef = self.priv_reg_coef
+        train_hist = self.history_iteration
+        self._coef_t.fill_(coef)
+        if self._graphs is not None:
+            sums, num = self._graphs.run(train_hist)
+        else:
+            sums, num = torch.zeros(7, device=self.device), 0
+            for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
+                sums += self._minibatch_step(batch.observations, batch.actions, batch.values, batch.returns,
+                                             batch.old_actions_log_prob, batch.advantages,
+                                             batch.old_distribution_params, train_hist, set_to_none=True)
+                num += 1
+        self.counter += 2 if train_hist else 1
+        return self._finish_update(sums, num, coef, train_hist)
+
+    def _minibatch_step(self, obs, actions, values_old, returns, old_log_prob, advantages, old_params,
+                        train_hist: bool, set_to_none: bool) -> torch.Tensor:
+        """One PPO + ROA + estimator (+ history encoder) gradient step on a minibatch; returns the 7 logged values
+        [value, surrogate, entropy, priv_reg, kl, estimator, history] as a device tensor. No host reads, no
+        data-dependent branches: the same function is replayed as a CUDA graph (``graph_update``)."""
+        actor = self._raw_actor
+        adv = advantages.squeeze(-1)
+        if self.normalize_advantage_per_mini_batch:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        amp = dict(device_type=torch.device(self.device).type, enabled=self.use_mixed_precision, dtype=torch.bfloat16)
+        with torch.autocast(**amp):
+            s = actor.split(obs)
+            estimate = actor.estimator(s["proprio"])
+            z_priv = actor.priv_encoder(s["priv_latent"])
+            z_hist = actor.history_encoder(s["history"])
+            actor.act_from_latent(actor.latent_from_parts(s, estimate, z_hist, z_priv))
+            log_prob = actor.get_output_log_prob(actions)
+            values = self.critic(obs)
+            dist_params = tuple(actor.output_distribution_params)
+            entropy = actor.output_entropy
+            priv_reg = torch.linalg.vector_norm(z_priv - z_hist.detach(), dim=-1).mean()
+            est_loss = (estimate.float() - s["priv_explicit"].float()).pow(2).mean()
+            hist_loss = torch.linalg.vector_norm(z_priv.detach() - z_hist, dim=-1).mean()
+        with torch.no_grad():
+            kl_mean = actor.get_kl_divergence(old_params, dist_params).mean()
+            if self.is_multi_gpu:
+                torch.distributed.all_reduce(kl_mean, op=torch.distributed.ReduceOp.SUM)
+                kl_mean /= self.gpu_world_size
+            if self.desired_kl is not None and self.schedule == "adaptive":
+                self._adapt_lr(kl_mean)
+        ratio = torch.exp(log_prob - old_log_prob.squeeze(-1))
+        surrogate = torch.max(-adv * ratio, -adv * torch.clamp(ratio, 1.0 - self.clip_param, 1.0 + self.clip_param))
+        surrogate_loss = surrogate.mean()
+        if self.use_clipped_value_loss:
+            v_clipped = values_old + (values - values_old).clamp(-self.clip_param, self.clip_param)
+            value_loss = torch.max((values - returns).pow(2), (v_clipped - returns).pow(2)).mean()
+        else:
+            value_loss = (returns - values).pow(2).mean()
+        # the three losses touch disjoint parameters (the estimate and the history latent enter the PPO and ROA
+        # terms detached), so one backward serves the three optimizers
+        loss = surrogate_loss + self.value_loss_coef * value_loss - self.entropy_coef * entropy.mean() \
+            + self._coef_t * priv_reg + est_loss + (hist_loss if train_hist else 0.0)
+        ppo_params, est_params, hist_params = self._groups
+        for opt in (self.optimizer, self.estimator_optimizer, self.history_optimizer):
+            opt.zero_grad(set_to_none=set_to_none)
+        loss.backward()
+        if self.is_multi_gpu:
+            self.reduce_parameters()  # every actor and critic gradient, the estimator's and history's included
+        nn.utils.clip_grad_norm_(ppo_params["actor"], self.max_grad_norm)
+        nn.utils.clip_grad_norm_(ppo_params["critic"], self.max_grad_norm)
+        nn.utils.clip_grad_norm_(est_params, self.extra_grad_clip)
+        self.optimizer.step()
+        self.estimator_optimizer.step()
+        if train_hist:
+            nn.utils.clip_grad_norm_(hist_params, self.extra_grad_clip)
+            self.history_optimizer.step()
+        return torch.stack([value_loss.detach(), surrogate_loss.detach(), entropy.mean().detach(), priv_reg.detach(),
+                            kl_mean, est_loss.detach(), hist_loss.detach()]).float()
+
+    def _param_groups(self):
+        actor = self._raw_actor
+        extra = {id(p) for m in (actor.history_encoder, actor.estimator) for p in m.parameters()}
+        ppo = {"actor": [p for p in actor.parameters() if id(p) not in extra],
+               "critic": list(self._raw_critic.parameters())}
+        return ppo, list(actor.estimator.parameters()), list(actor.history_encoder.parameters())
+
+    def _finish_update(self, sums: torch.Tensor, num: int, coef: float, train_hist: bool) -> dict[str, float]:
+        obs = self.storage.observations.flatten(0, 1)
+        for model in (self._raw_actor, self._raw_critic):
+            norm = model.obs_normalizer
+            std = getattr(norm, "_std", None)
+            model.update_normalization(obs)
+            if std is not None and norm._std is not std:  # rsl-rl rebinds _std: keep the tensor graphs captured
+                std.copy_(norm._std)
+                norm._std = std
+        means = (sums / max(num, 1)).tolist()  # the one host read of the update
+        self.storage.clear()
+        self.iteration += 1
+        out = {"value": means[0], "surrogate": means[1], "entropy": means[2], "priv_reg": means[3],
+               "priv_reg_weighted": coef * means[3], "priv_reg_coef": coef, "kl": means[4], "estimator": means[5]}
+        if train_hist:
+            out["history_encoder"] = means[6]
+        return out
+
+    def _update_two_passes(self) -> dict[str, float]:
+        """The PPO epochs with the estimator and history encoder frozen, then their own pass over as many
+        minibatches (``separate_extra_pass=True``; the actor's inputs stay fixed during the PPO epochs)."""
         actor, critic = self._raw_actor, self._raw_critic
         if self.update_with_true_state:
             actor.hist_encoding, actor.use_estimator = False, False
         coef = self.priv_reg_coef
+        train_hist = self.history_iteration
         dev = self.device
-        sums = torch.zeros(5, device=dev)  # value, surrogate, entropy, priv_reg, kl
+        sums = torch.zeros(7, device=dev)
         num = 0
         amp = dict(device_type=torch.device(dev).type, enabled=self.use_mixed_precision, dtype=torch.bfloat16)
         for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
@@ -174,24 +300,16 @@ class ROAPPO(PPO):
             nn.utils.clip_grad_norm_(actor.parameters(), self.max_grad_norm)
             nn.utils.clip_grad_norm_(critic.parameters(), self.max_grad_norm)
             self.optimizer.step()
-            sums += torch.stack([value_loss.detach(), surrogate_loss.detach(), entropy.mean().detach(),
-                                 priv_reg.detach(), kl_mean]).float()
+            sums[:5] += torch.stack([value_loss.detach(), surrogate_loss.detach(), entropy.mean().detach(),
+                                     priv_reg.detach(), kl_mean]).float()
             num += 1
         self.counter += 1
-        extra = self._update_estimator_and_history()
+        est, hist = self._update_estimator_and_history()
+        sums[5] += est * max(num, 1)
+        sums[6] += hist * max(num, 1)
+        return self._finish_update(sums, num, coef, train_hist)
 
-        obs = self.storage.observations.flatten(0, 1)
-        actor.update_normalization(obs)
-        critic.update_normalization(obs)
-        means = (sums / max(num, 1)).tolist()  # the one host read of the update
-        self.storage.clear()
-        self.iteration += 1
-        out = {"value": means[0], "surrogate": means[1], "entropy": means[2], "priv_reg": means[3],
-               "priv_reg_weighted": coef * means[3], "priv_reg_coef": coef, "kl": means[4]}
-        out.update(extra)
-        return out
-
-    def _update_estimator_and_history(self) -> dict[str, float]:
+    def _update_estimator_and_history(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Estimator regression on as many minibatches as the PPO update used, and on history iterations the
         history encoder's regression to the (fixed) privileged latent."""
         actor = self._raw_actor
@@ -224,11 +342,9 @@ class ROAPPO(PPO):
                 self.history_optimizer.step()
             est_sum += est_loss.detach()
             num += 1
-        out = {"estimator": float(est_sum) / max(num, 1)}
         if train_hist:
             self.counter += 1
-            out["history_encoder"] = float(hist_sum) / max(num, 1)
-        return out
+        return est_sum / max(num, 1), hist_sum / max(num, 1)
 
     # ----------------------------------------------------------------------------------- checkpoint
     def save(self) -> dict:

@@ -135,13 +135,23 @@ class ParkourActor(MLPModel):
 
     def get_latent(self, obs, masks=None, hidden_state=None) -> torch.Tensor:
         s = self.split(obs)
+        return self.latent_from_parts(s, self.estimator(s["proprio"]) if self.use_estimator else None,
+                                      self.history_encoder(s["history"]) if self.hist_encoding else None,
+                                      self.priv_encoder(s["priv_latent"]) if not self.hist_encoding else None)
+
+    def latent_from_parts(self, s: dict, estimate: torch.Tensor | None, z_hist: torch.Tensor | None,
+                          z_priv: torch.Tensor | None) -> torch.Tensor:
+        """The backbone input from ``split`` parts and already computed estimator / encoder outputs (the estimate
+        and the history latent enter detached: only their own losses train them)."""
         scan_latent = self.scan_encoder(s["scandots"]) if self.has_scan else None
-        pe = self.estimator(s["proprio"]).detach() if self.use_estimator else s["priv_explicit"]
-        if self.hist_encoding:
-            latent = self.history_encoder(s["history"]).detach()
-        else:
-            latent = self.priv_encoder(s["priv_latent"])
+        pe = estimate.detach() if self.use_estimator else s["priv_explicit"]
+        latent = z_hist.detach() if self.hist_encoding else z_priv
         return self.backbone_input(s["proprio"], scan_latent, pe, latent)
+
+    def act_from_latent(self, latent: torch.Tensor) -> None:
+        """Update the action distribution from a backbone input (as ``forward(..., stochastic_output=True)``
+        does, without sampling)."""
+        self.distribution.update(self.mlp(latent))
 
     def as_jit(self) -> nn.Module:
         return DeployableTeacher(self)

@@ -255,7 +255,10 @@ class ParkourEnv(VecEnv):
         step counter (action-delay schedule) and the env's random stream. Tensors on the CPU (checkpoint data)."""
         return {"terrain_levels": self.terrain_levels.detach().cpu().clone(),
                 "common_step_counter": int(self.common_step_counter),
-                "generator_state": self.gen.get_state().cpu().clone()}
+                "generator_state": self.gen.get_state().cpu().clone(),
+                "last_goals_frac": self.last_goals_frac.detach().cpu().clone(),
+                "last_fell": self.last_fell.detach().cpu().clone(),
+                "last_episode_sums": self.last_episode_sums.detach().cpu().clone()}
 
     def load_state_dict(self, state: dict, restore_rng: bool = True) -> None:
         """Restore ``state_dict()`` and respawn every env on its restored level. A checkpoint of another env count
@@ -270,6 +273,10 @@ class ParkourEnv(VecEnv):
         idx = torch.arange(self.num_envs) % levels.numel()
         self.terrain_levels.copy_(levels[idx].to(self.device))
         self.common_step_counter = int(state["common_step_counter"])
+        for name in ("last_goals_frac", "last_fell", "last_episode_sums"):  # the logged episode statistics
+            if name in state:
+                saved = torch.as_tensor(state[name])
+                getattr(self, name).copy_(saved[idx % saved.shape[0]].to(self.device))
         if restore_rng and levels.numel() == self.num_envs:
             self.gen.set_state(torch.as_tensor(state["generator_state"]).to(self.gen.get_state().device))
         self._reset_envs(torch.ones(self.num_envs, dtype=torch.bool, device=self.device), update_curriculum=False)
