@@ -246,6 +246,13 @@ def test_two_iteration_run_writes_a_checkpoint_that_resumes(teacher_ckpt, tmp_pa
     ck2 = torch.load(run / "model_2.pt", weights_only=True)
     assert ck2["iter"] == 2 and len(ck2["curve"]) == 3
     assert torch.equal(ck2["teacher_state_dict"]["mlp.0.weight"], ck["teacher_state_dict"]["mlp.0.weight"])
+    # the exported student plays (its recurrent state carried by the loader) and writes a depth strip
+    from xp_engine import play as play_cli
+
+    png = tmp_path / "depth.png"
+    assert play_cli.main(["--checkpoint", str(run / "exported" / "policy.pt"), "--num-envs", "2", "--seconds", "0.6",
+                          "--device", "cpu", "--depth-png", str(png)]) == 0
+    assert png.is_file() and png.stat().st_size > 1000
 
 
 def _one_line_error(capsys, rc, needle):

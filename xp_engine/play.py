@@ -36,10 +36,13 @@ class PlayStats:
     mean_reward_per_step: float
 
 
-def play(env, policy, num_steps: int, *, record_poses: bool = False):
+def play(env, policy, num_steps: int, *, record_poses: bool = False, depth_frames: list | None = None,
+         max_depth_frames: int = 8):
     """Run ``num_steps`` policy steps of ``policy`` in ``env``; returns (PlayStats, poses or None).
 
     ``poses``: numpy [num_steps + 1, N, B, 7] link poses (row 0 before the first step), when ``record_poses``.
+    ``depth_frames``: a list that receives env 0's new depth frames (numpy [58, 87], as the policy sees them), up
+    to ``max_depth_frames``, when the task has the depth camera.
     """
     import numpy as np
     import torch
@@ -55,6 +58,9 @@ def play(env, policy, num_steps: int, *, record_poses: bool = False):
     rew_sum = torch.zeros((), device=env.device)
     obs = env.get_observations()
     for k in range(num_steps):
+        if depth_frames is not None and "depth" in obs.keys() and len(depth_frames) < max_depth_frames \
+                and float(obs["depth_fresh"][0, 0]) > 0.5:
+            depth_frames.append(obs["depth"][0, 0].detach().cpu().numpy().copy())
         obs, rew, done, extras = env.step(policy(obs))
         done = done.bool()
         fell = done & ~extras["time_outs"].bool()
@@ -81,6 +87,28 @@ def write_usd(path: str, env, poses, tiles) -> str:
                                    policy_dt_s=env.step_dt))
 
 
+def write_depth_strip(path: str, frames: list, step_dt_s: float, update_every: int) -> str:
+    """The depth frames side by side in one PNG (grey: near dark, far light)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from xp_engine.learning.ppo import atomic_write
+
+    fig, axes = plt.subplots(1, len(frames), figsize=(1.6 * len(frames), 1.5), squeeze=False)
+    for k, (ax, f) in enumerate(zip(axes[0], frames)):
+        ax.imshow(f, cmap="gray", vmin=-0.5, vmax=0.5)
+        ax.set_title(f"frame {k}", fontsize=7)
+        ax.axis("off")
+    fig.suptitle(f"env 0 depth as the student sees it (58 x 87, a frame every {update_every * step_dt_s:.2f} s)",
+                 fontsize=8)
+    fig.tight_layout()
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
+    plt.close(fig)
+    return path
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     from xp_engine.task.env_cfg import ENV_PRESETS
 
@@ -95,6 +123,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: CUDA when available)")
     p.add_argument("--seed", type=int, default=7)
     p.add_argument("--usd", default=None, metavar="OUT", help="also write the rollout as a USD stage (usd-core)")
+    p.add_argument("--depth-png", default=None, metavar="OUT",
+                   help="a depth student's task: also write env 0's depth frames as a PNG strip (default: beside "
+                        "--usd when both apply)")
     return p.parse_args(argv)
 
 
@@ -143,13 +174,20 @@ def main(argv=None) -> int:
     num_steps = max(1, round(args.seconds / env.step_dt))
     print(f"[xp_engine.play] task={task} num_envs={args.num_envs} steps={num_steps} device={device} "
           f"policy={'TorchScript' if jit else 'checkpoint'} (env built in {time.perf_counter() - t0:.1f} s)")
-    stats, poses = play(env, policy, num_steps, record_poses=args.usd is not None)
+    has_depth = "depth" in env.get_observations().keys()
+    depth_png = args.depth_png or (str(args.usd).rsplit(".", 1)[0] + "_depth.png" if args.usd and has_depth else None)
+    frames = [] if depth_png and has_depth else None
+    stats, poses = play(env, policy, num_steps, record_poses=args.usd is not None, depth_frames=frames)
     for f in dataclasses.fields(stats):
         v = getattr(stats, f.name)
         print(f"[xp_engine.play] {f.name:>22}: {v:.3f}" if isinstance(v, float) else
               f"[xp_engine.play] {f.name:>22}: {v}")
     if args.usd is not None:
         print(f"[xp_engine.play] wrote {write_usd(args.usd, env, poses, tiles)}")
+    if depth_png and not has_depth:
+        print(f"[xp_engine.play] task {task!r} has no depth camera: no depth strip written")
+    elif frames:
+        print(f"[xp_engine.play] wrote {write_depth_strip(depth_png, frames, env.step_dt, env.cfg.depth.update_every)}")
     return 0
 
 

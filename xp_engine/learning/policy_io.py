@@ -127,6 +127,22 @@ def load_policy(path: str | os.PathLike, env, ppo_cfg: PPOCfg | None = None, inp
         net = torch.jit.load(path, map_location=dev).eval()
         groups = list(input_groups or ["policy", "scandots"])
         n = env.num_envs
+        if "hidden" in groups:  # the depth student's export: recurrent state carried here, one row per env
+            obs0 = env.get_observations()
+            if "depth" not in obs0.keys():
+                raise ValueError(f"{path!r} is a depth student: it needs a task with the depth camera "
+                                 "(e.g. parkour_student)")
+            from xp_engine.learning.student import HIDDEN_DIM
+
+            hidden = torch.zeros(n, HIDDEN_DIM, device=dev)
+
+            @torch.no_grad()
+            def student_policy(obs) -> torch.Tensor:
+                actions, h, _ = net(obs["depth"], obs["policy"], hidden, obs["depth_fresh"])
+                hidden.copy_(h)
+                return actions
+
+            return student_policy
 
         @torch.no_grad()
         def jit_policy(obs) -> torch.Tensor:
