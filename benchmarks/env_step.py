@@ -61,6 +61,8 @@ def run_case(args, n: int, capture: bool) -> dict:
 
 
 def main() -> None:
+    from xp_engine.sim.config import CONTACT_PATHS
+
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--device", default=None)
     p.add_argument("--task", default="parkour_teacher")
@@ -70,7 +72,7 @@ def main() -> None:
     p.add_argument("--action-std", type=float, default=0.5)
     p.add_argument("--eager-envs", type=int, nargs="*", default=[4096],
                    help="also time the eager (uncaptured) step at these env counts")
-    p.add_argument("--contact-path", default=None, choices=["mujoco", "newton", "probes"],
+    p.add_argument("--contact-path", default=None, choices=CONTACT_PATHS,
                    help="terrain contacts (SimCfg.contact_path); default: the preset's")
     p.add_argument("--out", default=None)
     args = p.parse_args()

@@ -114,6 +114,8 @@ def _key_value(text: str) -> tuple[str, object]:
 
 
 def main() -> None:
+    from xp_engine.sim.config import CONTACT_PATHS
+
     from xp_engine.sim.config import SimCfg
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -122,7 +124,7 @@ def main() -> None:
     p.add_argument("--terrain", nargs="+", default=["flat", "parkour"], choices=["flat", "parkour"])
     p.add_argument("--actions", default="trot", choices=["trot", "random"])
     p.add_argument("--pd-mode", default="torque", choices=["torque", "drive"])
-    p.add_argument("--contact-path", default=SimCfg.contact_path, choices=["mujoco", "newton", "probes"],
+    p.add_argument("--contact-path", default=SimCfg.contact_path, choices=CONTACT_PATHS,
                    help="terrain contacts (default: SimCfg's)")
     p.add_argument("--colliders", default="all", choices=["all", "feet_trunk", "feet"])
     p.add_argument("--nconmax", type=int, default=48)

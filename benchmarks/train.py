@@ -78,6 +78,8 @@ def run_variant(env, name: str, iterations: int, warmup: int, task: str) -> dict
 
 
 def main(argv=None) -> int:
+    from xp_engine.sim.config import CONTACT_PATHS
+
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--device", default="cuda:0")
     p.add_argument("--task", default="parkour_teacher")
@@ -85,7 +87,7 @@ def main(argv=None) -> int:
     p.add_argument("--iterations", type=int, default=30)
     p.add_argument("--warmup", type=int, default=10)
     p.add_argument("--variants", nargs="+", default=["base"], choices=sorted(VARIANTS))
-    p.add_argument("--contact-path", default=None)
+    p.add_argument("--contact-path", default=None, choices=CONTACT_PATHS)
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
     if args.num_envs < 1 or args.iterations < 1 or args.warmup < 0:

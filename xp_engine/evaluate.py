@@ -29,8 +29,7 @@ from xp_engine.evaluation.courses import (
     build_course,
     check_terrain_names,
 )
-
-CONTACT_PATHS = ("newton", "probes", "mujoco")
+from xp_engine.sim.config import CONTACT_PATHS
 
 
 # ------------------------------------------------------------------------------------------ policy_io coupling

@@ -110,13 +110,14 @@ def write_depth_strip(path: str, frames: list, step_dt_s: float, update_every: i
 
 
 def parse_args(argv=None) -> argparse.Namespace:
+    from xp_engine.sim.config import CONTACT_PATHS
     from xp_engine.task.env_cfg import ENV_PRESETS
 
     p = argparse.ArgumentParser(prog="python -m xp_engine.play", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", required=True, help="model_<it>.pt of a run, or its exported/policy.pt")
     p.add_argument("--task", choices=sorted(ENV_PRESETS), default=None, help="env preset (default: the run's)")
-    p.add_argument("--contact-path", choices=("newton", "probes", "mujoco"), default=None,
+    p.add_argument("--contact-path", choices=CONTACT_PATHS, default=None,
                    help="terrain contacts (default: the run's)")
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--seconds", type=float, default=20.0, help="simulated time [s]")

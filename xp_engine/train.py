@@ -38,6 +38,7 @@ def _json_default(o):
 
 
 def parse_args(argv=None) -> argparse.Namespace:
+    from xp_engine.sim.config import CONTACT_PATHS
     from xp_engine.task.env_cfg import ENV_PRESETS
 
     p = argparse.ArgumentParser(prog="python -m xp_engine.train", description=__doc__,
@@ -48,7 +49,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--max-minutes", type=float, default=None,
                    help="stop after the first iteration that ends past this many minutes (and checkpoint it)")
     p.add_argument("--device", default=None, help="cpu | cuda | cuda:N (default: CUDA when available)")
-    p.add_argument("--contact-path", choices=("newton", "probes", "mujoco"), default=None,
+    p.add_argument("--contact-path", choices=CONTACT_PATHS, default=None,
                    help="terrain contacts (SimCfg.contact_path; default: the preset's, probes)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--log-dir", default="logs/xp_engine")
