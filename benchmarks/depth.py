@@ -28,8 +28,10 @@ import time
 import numpy as np
 import torch
 import warp as wp
+import depth_mesh
+from depth_mesh import render_depth_mesh_kernel, terrain_column_mesh
 
-from xp_engine.raycast import kernels
+from xp_engine.raycast import dda, postprocess, render, schedule, shapes
 from xp_engine.raycast.camera import DepthCamera
 from xp_engine.raycast.config import DepthCameraCfg
 from xp_engine.raycast.demo_robot import A1_BODIES_PER_ENV, STAND_HEIGHT_M, a1_body_q, a1_demo_shapes
@@ -193,7 +195,7 @@ def bench_envs(n: int, terrain: TerrainMap, args, device: wp.context.Device, res
     self_frac = float((cams[True].depth_m < depth_dda - 1e-4).float().mean())
 
     if args.mesh:
-        verts, tris = kernels.terrain_column_mesh(terrain.heights_m, terrain.origin_xy_m, terrain.cell_m)
+        verts, tris = terrain_column_mesh(terrain.heights_m, terrain.origin_xy_m, terrain.cell_m)
         t0 = time.perf_counter()
         mesh = wp.Mesh(points=wp.array(verts, dtype=wp.vec3, device=device),
                        indices=wp.array(tris.ravel(), dtype=wp.int32, device=device))
@@ -204,7 +206,7 @@ def bench_envs(n: int, terrain: TerrainMap, args, device: wp.context.Device, res
         pitch_wp = wp.array(pitch_np.astype(np.float32), dtype=float, device=device)
 
         def mesh_render() -> None:
-            wp.launch(kernels.render_depth_mesh_kernel, dim=out.shape,
+            wp.launch(render_depth_mesh_kernel, dim=out.shape,
                       inputs=[body_q, A1_BODIES_PER_ENV, pitch_wp, wp.vec3(*cfg.mount_pos_b), cfg.focal_px, cfg.far_m,
                               mesh.id], outputs=[out], device=device)
 
@@ -264,7 +266,8 @@ def main(argv: list[str] | None = None) -> None:
     terrain = load_terrain(args.terrain)
     terrain_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    wp.load_module(kernels, device=device)
+    for module in (dda, shapes, render, postprocess, schedule, depth_mesh):
+        wp.load_module(module, device=device)
     jit_s = time.perf_counter() - t0
 
     results: list = []

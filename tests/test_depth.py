@@ -7,6 +7,8 @@ kernel vs float64 reference within 1e-4 m; post-processing within 1e-5 (float32 
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,8 +16,14 @@ import torch
 import warp as wp
 
 from xp_engine.raycast import DepthCamera, DepthCameraCfg, RobotShapes, ShapeKind
-from xp_engine.raycast import kernels
+from xp_engine.raycast.postprocess import bicubic_resize_reference, process_depth_kernel, process_depth_reference
+from xp_engine.raycast.rays import quat_to_matrix
+from xp_engine.raycast.render import render_depth_reference
+from xp_engine.raycast.shapes import ray_shape_exact_reference, ray_shape_local, ray_shape_local_reference
 from xp_engine.terrain.map import TerrainMap, TerrainType, flat_map
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from depth_mesh import render_depth_mesh_kernel, terrain_column_mesh  # noqa: E402
 
 TOL_ANALYTIC_M = 1e-3
 TOL_REFERENCE_M = 1e-4
@@ -262,7 +270,7 @@ def test_calf_occludes_terrain(device):
 def _shape_rays_kernel(kind: int, size: wp.vec3, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
                        t_out: wp.array(dtype=float)):
     i = wp.tid()
-    t_out[i] = kernels.ray_shape_local(kind, o[i], d[i], size)
+    t_out[i] = ray_shape_local(kind, o[i], d[i], size)
 
 
 SHAPE_CASES = [(ShapeKind.SPHERE, (0.1, 0.0, 0.0)), (ShapeKind.BOX, (0.1, 0.05, 0.02)),
@@ -282,11 +290,11 @@ def test_shape_rays_match_reference(device, kind, size):
     wp.launch(_shape_rays_kernel, dim=count, inputs=[int(kind), wp.vec3(*size), wp.array(o, dtype=wp.vec3,
               device=device), wp.array(d, dtype=wp.vec3, device=device)], outputs=[t_out], device=device)
     got = t_out.numpy()
-    exact = np.array([kernels._ray_shape_exact_reference(int(kind), o[i], d[i], np.array(size)) for i in range(count)])
+    exact = np.array([ray_shape_exact_reference(int(kind), o[i], d[i], np.array(size)) for i in range(count)])
     assert got[0] == -1.0 and 10 < (exact > 0).sum() < count - 5
     np.testing.assert_allclose(got, exact, atol=TOL_REFERENCE_M)
     for i in range(1, 9):  # the closed forms against plain sampling of the inside test
-        sampled = kernels.ray_shape_local_reference(int(kind), o[i], d[i], size, t_max=3.0, samples=60001)
+        sampled = ray_shape_local_reference(int(kind), o[i], d[i], size, t_max=3.0, samples=60001)
         assert (sampled < 0) == (exact[i] < 0)
         assert sampled < 0 or abs(sampled - exact[i]) < 1e-4
 
@@ -315,7 +323,7 @@ def random_scene(seed: int):
         rows.append((trunk, q))
         for _ in range(2):  # two limb bodies in front of the lens
             local = np.array([0.27 + rng.uniform(0.15, 0.4), rng.uniform(-0.12, 0.12), rng.uniform(-0.15, 0.0)])
-            rows.append((trunk + kernels._quat_to_matrix(q) @ local, quat_axis(1, rng.uniform(-1, 1))))
+            rows.append((trunk + quat_to_matrix(q) @ local, quat_axis(1, rng.uniform(-1, 1))))
     pitch = rng.uniform(0.1, 0.5, 3)
     return terrain, shapes, poses(rows), pitch
 
@@ -327,13 +335,13 @@ def test_render_matches_reference(device, two_level, block_cells):
     cam = DepthCamera(cfg, terrain, shapes, 3, device, 3, block_cells=block_cells, two_level_dda=two_level)
     cam.set_pitch(pitch)
     cam.render(wp_body_q(body_np, device))
-    ref = kernels.render_depth_reference(
+    ref = render_depth_reference(
         body_np.astype(np.float64), 3, pitch, width=cfg.width, height=cfg.height, fov_deg=cfg.fov_deg,
         mount_pos_b=cfg.mount_pos_b, near_m=cfg.near_m, far_m=cfg.far_m, heights_m=terrain.heights_m.astype(np.float64),
         origin_xy_m=terrain.origin_xy_m, cell_m=terrain.cell_m, shapes=shapes,
     )
     got = cam.depth_m.cpu().numpy()
-    terrain_only = kernels.render_depth_reference(
+    terrain_only = render_depth_reference(
         body_np.astype(np.float64), 3, pitch, width=cfg.width, height=cfg.height, fov_deg=cfg.fov_deg,
         mount_pos_b=cfg.mount_pos_b, near_m=cfg.near_m, far_m=cfg.far_m, heights_m=terrain.heights_m.astype(np.float64),
         origin_xy_m=terrain.origin_xy_m, cell_m=terrain.cell_m,
@@ -351,11 +359,11 @@ def test_dda_matches_mesh_raycast(device):
     cam.set_pitch(pitch)
     body_q = wp_body_q(body_np, device)
     cam.render(body_q)
-    verts, tris = kernels.terrain_column_mesh(terrain.heights_m, terrain.origin_xy_m, terrain.cell_m)
+    verts, tris = terrain_column_mesh(terrain.heights_m, terrain.origin_xy_m, terrain.cell_m)
     mesh = wp.Mesh(points=wp.array(verts, dtype=wp.vec3, device=device),
                    indices=wp.array(tris.ravel(), dtype=wp.int32, device=device))
     out = wp.zeros((3, cfg.height, cfg.width), dtype=float, device=device)
-    wp.launch(kernels.render_depth_mesh_kernel, dim=out.shape,
+    wp.launch(render_depth_mesh_kernel, dim=out.shape,
               inputs=[body_q, 3, cam._pitch_rad, wp.vec3(*cfg.mount_pos_b), cfg.focal_px, cfg.far_m, mesh.id],
               outputs=[out], device=device)
     dda = cam.depth_m.cpu().numpy()
@@ -370,7 +378,7 @@ def test_bicubic_reference_matches_torch():
     for out_size in [(58, 87), (29, 50)]:
         expected = torch.nn.functional.interpolate(torch.as_tensor(image)[:, None], size=out_size, mode="bicubic",
                                                    align_corners=False)[:, 0].numpy()
-        np.testing.assert_allclose(kernels.bicubic_resize_reference(image, *out_size), expected, atol=1e-10)
+        np.testing.assert_allclose(bicubic_resize_reference(image, *out_size), expected, atol=1e-10)
 
 
 @pytest.mark.parametrize("crop,out_size", [((0, 2, 4, 4), (58, 87)), ((3, 1, 2, 5), (20, 40))])
@@ -382,11 +390,11 @@ def test_process_matches_reference(device, crop, out_size):
     image = wp.zeros((2, *out_size), dtype=float, device=device)
     ring = wp.zeros((2, 2, *out_size), dtype=float, device=device)
     policy = wp.zeros((2, *out_size), dtype=float, device=device)
-    wp.launch(kernels.process_depth_kernel, dim=image.shape,
+    wp.launch(process_depth_kernel, dim=image.shape,
               inputs=[wp.array(depth, dtype=float, device=device), wp.ones(2, dtype=int, device=device), crop[0],
                       crop[2], *cfg.crop_size, cfg.near_m, cfg.far_m, 0, 1, wp.zeros(2, dtype=int, device=device)],
               outputs=[image, ring, policy], device=device)
-    expected = kernels.process_depth_reference(depth.astype(np.float64), crop, cfg.near_m, cfg.far_m, out_size)
+    expected = process_depth_reference(depth.astype(np.float64), crop, cfg.near_m, cfg.far_m, out_size)
     np.testing.assert_allclose(image.numpy(), expected, atol=1e-5)
     assert image.numpy().min() >= -0.5 and image.numpy().max() <= 0.5
     assert np.all(ring.numpy() == 0.0) and np.all(policy.numpy() == 0.0)  # push_mode 0 leaves the ring alone

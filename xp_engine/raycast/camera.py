@@ -3,16 +3,16 @@
 Per policy step (``step``), everything is Warp launches on buffers allocated once, with no host sync and no Python
 branching on device data, so the call can sit inside a captured CUDA graph:
 
-1. ``schedule_tick_kernel`` (N): the "is a render due" decision is made **on the device**, per env, from a step
+1. ``schedule.schedule_tick_kernel`` (N): the "is a render due" decision is made **on the device**, per env, from a step
    counter (``update_every`` steps, plus optional per-env jitter). One graph therefore serves every step; on
    steps where no env is due the render launch exits at once (a few tens of microseconds at 4096 envs).
-2. ``env_top_kernel`` (N): highest terrain within the camera's reach (from 8 x 8-cell block maxima), so rays skip
-   the empty space above it; ``shape_poses_kernel`` (N, S), only with ``self_hits``: world poses of the robot's
+2. ``dda.env_top_kernel`` (N): highest terrain within the camera's reach (from 8 x 8-cell block maxima), so rays skip
+   the empty space above it; ``shapes.shape_poses_kernel`` (N, S), only with ``self_hits``: world poses of the robot's
    collision shapes.
-3. ``render_depth_kernel`` (N, H, W): z-depth [m] of due envs against terrain columns (2-D DDA) and shapes.
-4. ``depth_artifacts_kernel`` (N, H, W), only when an artifact is enabled in the config.
-5. ``process_depth_kernel`` (N, OH, OW): crop, clip, bicubic resize, normalise, push into the ring, and copy the
-   frame rendered ``latency_renders`` renders ago into ``policy_frame``.
+3. ``render.render_depth_kernel`` (N, H, W): z-depth [m] of due envs against terrain columns (2-D DDA) and shapes.
+4. ``postprocess.depth_artifacts_kernel`` (N, H, W), only when an artifact is enabled in the config.
+5. ``postprocess.process_depth_kernel`` (N, OH, OW): crop, clip, bicubic resize, normalise, push into the ring,
+   and copy the frame rendered ``latency_renders`` renders ago into ``policy_frame``.
 
 ``reset(env_mask, body_q)`` starts the episode of the masked envs: a fresh frame is rendered for them now and
 copied into every ring slot and into ``policy_frame`` (the reference fills its buffer with copies of the first
@@ -32,7 +32,7 @@ import numpy as np
 import torch
 import warp as wp
 
-from xp_engine.raycast import kernels
+from xp_engine.raycast import dda, postprocess, render, schedule, shapes
 from xp_engine.raycast.config import DepthCameraCfg, RobotShapes
 from xp_engine.terrain.map import TerrainMap
 
@@ -112,7 +112,7 @@ class DepthCamera:
         self._inv_cell = 1.0 / float(terrain_map.cell_m)
         self._block_cells = int(block_cells)
         self._two_level = int(bool(two_level_dda))
-        self._block_top_m = wp.array(kernels.block_max_heights(heights, self._block_cells), dtype=float, device=dev)
+        self._block_top_m = wp.array(dda.block_max_heights(heights, self._block_cells), dtype=float, device=dev)
         self._env_top_m = wp.zeros(n, dtype=float, device=dev)
         # Farthest xy reach of any ray: z-depth far times the longest pixel direction (a corner pixel), plus margin.
         half_w, half_h = 0.5 * cfg.width / cfg.focal_px, 0.5 * cfg.height / cfg.focal_px
@@ -148,7 +148,7 @@ class DepthCamera:
         if pitch_rad is None:
             self._pitch_rad = wp.zeros(n, dtype=float, device=dev)
             wp.launch(
-                kernels.draw_pitch_kernel, dim=n, inputs=[cfg.seed, self._pitch_lo_rad, self._pitch_hi_rad],
+                schedule.draw_pitch_kernel, dim=n, inputs=[cfg.seed, self._pitch_lo_rad, self._pitch_hi_rad],
                 outputs=[self._pitch_rad], device=dev,
             )
         else:
@@ -183,7 +183,7 @@ class DepthCamera:
         mount = wp.vec3(*cfg.mount_pos_b)
         origin_x, origin_y = self._origin_xy_m
         wp.launch(
-            kernels.env_top_kernel, dim=n,
+            dda.env_top_kernel, dim=n,
             inputs=[
                 body_q, self.bodies_per_env, mount, self._reach_m, self._block_top_m, self._block_cells, origin_x,
                 origin_y, self._inv_cell,
@@ -192,12 +192,12 @@ class DepthCamera:
         )
         if self._shape_count:
             wp.launch(
-                kernels.shape_poses_kernel, dim=(n, self._shape_count),
+                shapes.shape_poses_kernel, dim=(n, self._shape_count),
                 inputs=[body_q, self._shape_body, self._shape_q_b, self.bodies_per_env],
                 outputs=[self._shape_q_w, self._shape_ok], device=dev,
             )
         wp.launch(
-            kernels.render_depth_kernel, dim=(n, h, w),
+            render.render_depth_kernel, dim=(n, h, w),
             inputs=[
                 body_q, self.bodies_per_env, self._pitch_rad, env_mask, mount, cfg.focal_px, cfg.near_m, cfg.far_m,
                 self._heights, origin_x, origin_y, self._inv_cell, self._block_top_m, self._block_cells,
@@ -212,7 +212,7 @@ class DepthCamera:
         if self._depth_noisy_m is not None:
             hole_m = cfg.far_m if cfg.dropout_reads_far else 0.0
             wp.launch(
-                kernels.depth_artifacts_kernel, dim=(n, h, w),
+                postprocess.depth_artifacts_kernel, dim=(n, h, w),
                 inputs=[
                     self._depth_m, env_mask, self._render_count, cfg.seed, cfg.noise_std_m, cfg.dropout_prob, hole_m,
                     cfg.edge_noise_prob, cfg.edge_threshold_m,
@@ -223,7 +223,7 @@ class DepthCamera:
         top, _, left, _ = cfg.crop
         crop_h, crop_w = cfg.crop_size
         wp.launch(
-            kernels.process_depth_kernel, dim=self._image.shape,
+            postprocess.process_depth_kernel, dim=self._image.shape,
             inputs=[
                 source, env_mask, top, left, crop_h, crop_w, cfg.near_m, cfg.far_m, push_mode, cfg.latency_renders,
                 self._render_count,
@@ -250,7 +250,7 @@ class DepthCamera:
         self._check_body_q(body_q)
         cfg = self.cfg
         wp.launch(
-            kernels.schedule_tick_kernel, dim=self.num_envs,
+            schedule.schedule_tick_kernel, dim=self.num_envs,
             inputs=[self._steps_since_render, self._next_interval, self._render_count, cfg.update_every,
                     cfg.frame_jitter_steps, cfg.seed],
             outputs=[self._due, self._frame_updated], device=self.device,
@@ -271,7 +271,7 @@ class DepthCamera:
             raise ValueError(f"env_mask must be bool of shape ({self.num_envs},) on {self.device}")
         cfg = self.cfg
         wp.launch(
-            kernels.schedule_reset_kernel, dim=self.num_envs,
+            schedule.schedule_reset_kernel, dim=self.num_envs,
             inputs=[
                 env_mask, self._steps_since_render, self._next_interval, self._render_count, cfg.update_every,
                 cfg.frame_jitter_steps, cfg.seed, int(cfg.resample_pitch_on_reset), self._pitch_lo_rad,
