@@ -56,7 +56,8 @@ def test_step_contract_and_logs(device):
     assert extras["time_outs"].shape == (4,)
     log = extras["log"]
     for key in ("Curriculum/terrain_level", "Episode/goals_reached_frac", "Episode/fell_frac",
-                "Sim/contact_overflow_substeps", "Sim/diverged_resets", "Episode_Reward/tracking_goal_vel",
+                "Sim/contact_overflow_substeps", "Sim/diverged_resets", "Sim/solver_unconverged_substeps",
+                "Episode_Reward/tracking_goal_vel",
                 "Episode_Reward/feet_edge"):
         assert key in log
     assert torch.isfinite(rew).all() and torch.all(rew >= 0)  # only_positive_rewards
@@ -98,6 +99,11 @@ def test_nan_state_resets_only_that_env(device):
     for e in (0, 1, 3):
         assert int(env.episode_length_buf[e]) == int(before[e]) + 1
     assert int(env.diverged_total) == count0 + 1
+    # the log carries this step's counts (rsl-rl averages them over an iteration), the totals stay attributes
+    assert float(extras["log"]["Sim/diverged_resets"]) == 1.0 and int(env.diverged_step) == 1
+    assert float(extras["log"]["Sim/contact_overflow_substeps"]) == float(env.sim.overflow_step.sum())
+    _, _, _, extras = env.step(zero)
+    assert float(extras["log"]["Sim/diverged_resets"]) == 0.0 and int(env.diverged_total) == count0 + 1
     assert torch.isfinite(rew).all() and all(torch.isfinite(v).all() for v in obs.values())
     assert torch.isfinite(env.sim.joint_qd_all).all()
 

@@ -11,9 +11,15 @@ most one terrain cell apart along every axis (corners, edges and faces). A probe
 - ``p`` below it: ``n = (c - p) / d`` (the shortest way out), separation ``-d - r``;
 - ``d`` ~ 0: ``n`` = the face normal of the triangle under ``p``.
 
+A probe whose centre lies outside the grid's xy extent gets no contact: there is no terrain off the grid (as for
+Newton's and MuJoCo's heightfields), where clamping to the edge cells used to extend the edge as a surface and
+report a probe below it as penetrating by its whole distance to the edge.
+
 A probe with separation below ``gap_m`` writes one contact in Newton's layout (shape0 = the terrain, world frame;
 shape1 = the robot shape: body-frame probe centre, margin = radius, offset = -r n in the body frame), compacted by
-one atomic counter. ``probe_of_contact`` records which probe wrote each contact.
+one atomic counter. ``probe_of_contact`` records which probe wrote each contact. Each world keeps at most
+``max_per_world`` contacts (the solver's per-world constraint rows are sized for that many); the others are dropped
+and flagged in ``world_overflow``.
 """
 
 from __future__ import annotations
@@ -152,6 +158,8 @@ def hfield_probe_contacts_kernel(
     terrain_margin: float,
     shape_margin: wp.array[wp.float32],
     max_contacts: int,
+    bodies_per_world: int,
+    max_per_world: int,
     # outputs (Newton Contacts layout)
     count: wp.array[wp.int32],
     shape0: wp.array[wp.int32],
@@ -164,6 +172,8 @@ def hfield_probe_contacts_kernel(
     margin1: wp.array[wp.float32],
     normal: wp.array[wp.vec3],
     probe_of_contact: wp.array[wp.int32],
+    world_count: wp.array[wp.int32],
+    world_overflow: wp.array[wp.int32],
 ):
     k = wp.tid()
     X = body_q[probe_body[k]]
@@ -173,6 +183,10 @@ def hfield_probe_contacts_kernel(
         return  # a diverged env gets no terrain contacts (the env resets it)
     nx = heights.shape[0]
     ny = heights.shape[1]
+    u = (p[0] - x0) / cell
+    v = (p[1] - y0) / cell
+    if u < 0.0 or v < 0.0 or u > float(nx - 1) or v > float(ny - 1):
+        return  # off the grid there is no terrain (as Newton's and MuJoCo's heightfields): no extrapolated surface
     reach = r + gap
     span = wp.max(reach, cell)  # at least the 3 x 3 cells around the probe (a riser next door, a deep corner)
     i_lo = wp.clamp(int(wp.floor((p[0] - x0 - span) / cell)), 0, nx - 2)
@@ -219,6 +233,10 @@ def hfield_probe_contacts_kernel(
         sep = d - r
     if sep >= gap:
         return
+    w = probe_body[k] // bodies_per_world
+    if wp.atomic_add(world_count, w, 1) >= max_per_world:
+        world_overflow[w] = 1  # this world's share is full: the contact is dropped (and counted by the sim)
+        return
     slot = wp.atomic_add(count, 0, 1)
     if slot >= max_contacts:
         return
@@ -236,9 +254,14 @@ def hfield_probe_contacts_kernel(
 
 
 @wp.kernel(enable_backward=False)
-def _begin_detection_kernel(count: wp.array[wp.int32], generation: wp.array[wp.int32]):
-    count[0] = 0
-    generation[0] = generation[0] + 1  # tells SolverMuJoCo the contact set changed (no fast path this substep)
+def _begin_detection_kernel(count: wp.array[wp.int32], generation: wp.array[wp.int32],
+                            world_count: wp.array[wp.int32], world_overflow: wp.array[wp.int32]):
+    w = wp.tid()  # launch dim = number of worlds
+    world_count[w] = 0
+    world_overflow[w] = 0
+    if w == 0:
+        count[0] = 0
+        generation[0] = generation[0] + 1  # tells SolverMuJoCo the contact set changed (no fast path this substep)
 
 
 @wp.kernel(enable_backward=False)
@@ -249,20 +272,30 @@ def _clamp_count_kernel(count: wp.array[wp.int32], max_contacts: int, overflow: 
 
 
 def hfield_probe_contacts(body_q, probes: dict, heights, origin_xy_m, cell_m: float, gap_m: float, terrain_shape: int,
-                          terrain_margin: float, shape_margin, contacts, probe_of_contact, overflow, device) -> None:
+                          terrain_margin: float, shape_margin, contacts, probe_of_contact, overflow, device, *,
+                          world_count=None, world_overflow=None, bodies_per_world: int = 1 << 30,
+                          max_per_world: int = 1 << 30) -> None:
     """Rewrite ``contacts`` (a newton.Contacts) with the probe contacts; graph-capturable (no host reads).
-    ``probes``: device arrays from ``build_probes``; ``overflow`` [1] int32 counts detections that ran out of slots."""
+    ``probes``: device arrays from ``build_probes``; ``overflow`` [1] int32 counts detections that ran out of slots.
+
+    Per-world cap: world ``probe_body // bodies_per_world`` keeps at most ``max_per_world`` contacts (which ones is
+    up to the launch order); ``world_count`` [W] int32 receives each world's contacts before the cap and
+    ``world_overflow`` [W] int32 is 1 where some were dropped (both rewritten by every call; W = 1 without them)."""
     cap = contacts.rigid_contact_max
-    wp.launch(_begin_detection_kernel, dim=1, inputs=[contacts.rigid_contact_count, contacts.contact_generation],
-              device=device)
+    if world_count is None:
+        world_count = wp.zeros(1, dtype=wp.int32, device=device)
+        world_overflow = wp.zeros(1, dtype=wp.int32, device=device)
+        bodies_per_world = 1 << 30
+    wp.launch(_begin_detection_kernel, dim=world_count.shape[0], device=device,
+              inputs=[contacts.rigid_contact_count, contacts.contact_generation, world_count, world_overflow])
     wp.launch(hfield_probe_contacts_kernel, dim=probes["shape"].shape[0], device=device,
               inputs=[body_q, probes["body"], probes["shape"], probes["local"], probes["radius"], heights,
                       float(origin_xy_m[0]), float(origin_xy_m[1]), float(cell_m), float(gap_m), int(terrain_shape),
-                      float(terrain_margin), shape_margin, cap],
+                      float(terrain_margin), shape_margin, cap, int(bodies_per_world), int(max_per_world)],
               outputs=[contacts.rigid_contact_count, contacts.rigid_contact_shape0, contacts.rigid_contact_shape1,
                        contacts.rigid_contact_point0, contacts.rigid_contact_point1, contacts.rigid_contact_offset0,
                        contacts.rigid_contact_offset1, contacts.rigid_contact_margin0, contacts.rigid_contact_margin1,
-                       contacts.rigid_contact_normal, probe_of_contact])
+                       contacts.rigid_contact_normal, probe_of_contact, world_count, world_overflow])
     wp.launch(_clamp_count_kernel, dim=1, inputs=[contacts.rigid_contact_count, cap, overflow], device=device)
 
 
@@ -308,6 +341,9 @@ def hfield_probe_contacts_numpy(probe_world: np.ndarray, radius: np.ndarray, hei
         if not np.all(np.isfinite(p)):
             out.append(None)
             continue
+        if not (0.0 <= (p[0] - x0) / cell_m <= nx - 1 and 0.0 <= (p[1] - y0) / cell_m <= ny - 1):
+            out.append(None)  # off the grid: no terrain
+            continue
         reach = r + gap_m
         span = max(reach, cell_m)
         i_lo, i_hi = np.clip(np.floor((p[0] - x0 + np.array([-span, span])) / cell_m).astype(int), 0, nx - 2)
@@ -344,3 +380,12 @@ def hfield_probe_contacts_numpy(probe_world: np.ndarray, radius: np.ndarray, hei
             sep = d - r
         out.append(None if sep >= gap_m else {"separation": sep, "normal": n, "point0": c_best})
     return out
+
+
+def cap_per_world_numpy(results: list, probe_world, max_per_world: int) -> tuple[np.ndarray, np.ndarray]:
+    """numpy reference of the per-world cap on ``hfield_probe_contacts_numpy`` results: per world (``probe_world``
+    [P] int), the contacts before the cap and whether any were dropped; the kernel keeps min(count, cap) of them."""
+    world = np.asarray(probe_world, np.int64)
+    hit = np.array([r is not None for r in results], bool)
+    count = np.bincount(world[hit], minlength=int(world.max()) + 1 if len(world) else 0)
+    return count.astype(np.int32), (count > max_per_world).astype(np.int32)

@@ -126,7 +126,8 @@ class ParkourRunner(OnPolicyRunner):
                 "iteration": int(kw["it"]), "mean_reward": statistics.fmean(rewards) if rewards else float("nan"),
                 "terrain_level": float(env.terrain_levels.float().mean()),
                 "goals_reached_frac": float(env.last_goals_frac.mean()), "fell_frac": float(env.last_fell.mean()),
-                "diverged_envs": float(env.diverged_total), "overflow_substeps": float(env.sim.overflow_count.sum()),
+                "diverged_total": (dv := float(env.diverged_total)), "diverged_envs": dv - (p if 0 <= (p := self.curve[-1].get("diverged_total", -1.0) if self.curve else -1.0) <= dv else 0.0),  # noqa: E501  per iteration (env totals restart at a resume)
+                "overflow_total": (ov := float(env.sim.overflow_count.sum())), "overflow_substeps": ov - (p if 0 <= (p := self.curve[-1].get("overflow_total", -1.0) if self.curve else -1.0) <= ov else 0.0),  # noqa: E501
                 "collect_s": float(kw["collect_time"]), "update_s": float(kw["learn_time"]),
                 "wall_s": time.perf_counter() - self._t_start + self._wall_before})
             if self._deadline is not None and self._past_deadline():

@@ -10,6 +10,8 @@ PD_MODES = ("torque", "drive")
 CONTACT_PATHS = ("mujoco", "newton", "probes")
 TERRAIN_COLLIDERS = ("all", "feet_trunk", "feet")
 FRICTION_COMBINE = ("average", "max")
+LEGACY_CAPACITY = {"njmax": 160, "nconmax": 48, "cap_contacts_per_world": False}
+"""The solver capacities before the worst-case sizing (``SimCfg(**LEGACY_CAPACITY)``), for comparisons."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -75,8 +77,26 @@ class SimCfg:
     mu_terrain) / 2, what the reference's PhysX gives (its default combine mode); the robot shapes carry the
     combined value and take precedence over the terrain (MuJoCo geom priority 1), so MuJoCo uses it as is.
     ``"max"``: MuJoCo's own rule, max(mu_robot, mu_terrain) (with the terrain at 1.0 no robot is ever slippery)."""
-    njmax: int = 160
-    nconmax: int = 48
+    nconmax: int = 96
+    """Contacts per world. MuJoCo Warp pools them (``nconmax x num_envs`` in all); the ``probes`` path also caps each
+    world at this many (``cap_contacts_per_world``), so that no world can need more constraint rows than ``njmax``.
+    Measured on the CPU (``tests/test_capacity.py``, docs/design.md "No lost worlds"): an A1 lying on its side on
+    rough ground makes up to 88 probe contacts (71 penetrating), on its back on stones 47, nose into a hurdle 42,
+    and a robot dropped at random poses and speeds onto rough ground, stones and hurdles at most 82."""
+    njmax: int | None = None
+    """Constraint rows per world; None = the worst case of ``nconmax`` contacts, each with its friction-cone rows
+    (pyramidal cone, condim 3: 4 rows; elliptic: 3), plus one row per limited joint (12 on the A1): 396 for the
+    defaults. With the old sizing (``LEGACY_CAPACITY``: 160 rows for 48 contacts) a robot on its side needed 284
+    rows; rows past ``njmax`` are dropped, some contacts lose their normal or half their friction pyramid."""
+    cap_contacts_per_world: bool = True
+    """``probes`` path: write at most ``nconmax`` contacts per world (the rest are dropped and counted in
+    ``PhysicsCore.overflow_count``); False lets one world take any share of the pooled buffer, as before."""
+    joint_limit_solref: tuple[float, float] | None = (0.01, 1.0)
+    """MuJoCo (timeconst [s], damping ratio) of the joint limits: critically damped, with the shortest time constant
+    MuJoCo resolves at ``dt_s`` = 5 ms (2 dt; its ``refsafe`` clamp). None keeps Newton's conversion of the builder's
+    force-space limit gains (ke 1e4 N m/rad, kd 10 N m s/rad), which gives the A1's calves (0.0086 s, 0.24) and
+    thighs (0.038 s, 0.11): underdamped springs that throw a joint 0.5 rad past its limit across its whole range and
+    diverge within 40 ms (``tests/test_capacity.py``)."""
     solver_iterations: int = 20
     ls_iterations: int = 10
     cone: str = "pyramidal"
@@ -116,6 +136,15 @@ class SimCfg:
             raise ValueError(f"SimCfg.friction_combine must be one of {FRICTION_COMBINE}, got {self.friction_combine!r}")
         if not (self.friction >= 0 and self.friction < float("inf")):
             raise ValueError(f"SimCfg.friction must be a finite coefficient >= 0, got {self.friction}")
+        if not isinstance(self.nconmax, int) or self.nconmax < 1:
+            raise ValueError(f"SimCfg.nconmax must be an integer >= 1 (contacts per world), got {self.nconmax!r}")
+        if self.njmax is not None and (not isinstance(self.njmax, int) or self.njmax < 1):
+            raise ValueError(f"SimCfg.njmax must be None or an integer >= 1 (constraint rows per world), got {self.njmax!r}")
+        if self.joint_limit_solref is not None:
+            tc_dr = tuple(self.joint_limit_solref)
+            if len(tc_dr) != 2 or not all(isinstance(v, (int, float)) and 0 < v < float("inf") for v in tc_dr):
+                raise ValueError("SimCfg.joint_limit_solref must be None or (timeconst s, damping ratio), both > 0, "
+                                 f"got {self.joint_limit_solref!r}")
         if self.cone not in ("pyramidal", "elliptic"):
             raise ValueError(f"SimCfg.cone must be 'pyramidal' or 'elliptic', got {self.cone!r}")
         for name in ("extra_solver_args", "collision_args"):
@@ -123,6 +152,15 @@ class SimCfg:
                 raise ValueError(f"SimCfg.{name} must be a dict of keyword arguments, got {getattr(self, name)!r}")
         if self.device is not None and not isinstance(self.device, str):
             raise ValueError(f"SimCfg.device must be a string such as 'cpu' or 'cuda:0', got {self.device!r}")
+
+    @property
+    def rows_per_contact(self) -> int:
+        """Constraint rows of one condim-3 contact: 4 with the pyramidal cone (2 (condim - 1)), 3 with the elliptic."""
+        return 4 if self.cone == "pyramidal" else 3
+
+    def resolved_njmax(self, limited_dofs: int) -> int:
+        """``njmax``, or the worst case ``nconmax x rows_per_contact + limited_dofs`` when it is None."""
+        return self.njmax if self.njmax is not None else self.nconmax * self.rows_per_contact + int(limited_dofs)
 
     @property
     def policy_dt_s(self) -> float:

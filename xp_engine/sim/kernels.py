@@ -123,9 +123,41 @@ def foot_positions_reference(body_q, calf_bodies, bodies_per_env, foot_offset):
     return out
 
 
+UNCONVERGED_BITS = (1 << 9) | (1 << 10)
+"""mujoco_warp ``OverflowType.ITERATIONS | LS_ITERATIONS``: the solver or its line search stopped at the iteration
+limit. Not a capacity overflow (nothing is dropped); ``PhysicsCore`` checks these values against mujoco_warp."""
+
+
 @wp.kernel
-def count_overflow_kernel(overflow: wp.array[wp.int32], counts: wp.array[wp.int32]):
-    """counts[e] += 1 where the solver flagged any capacity overflow for world e this substep. Launch dim N."""
+def count_overflow_kernel(overflow: wp.array[wp.int32], probe_overflow: wp.array[wp.int32], capacity_bits: int,
+                          unconverged_bits: int, counts: wp.array[wp.int32], step_counts: wp.array[wp.int32],
+                          unconverged: wp.array[wp.int32], unconverged_step: wp.array[wp.int32]):
+    """Per world e this substep (launch dim N): ``counts[e]`` and ``step_counts[e]`` += 1 where the solver flagged a
+    capacity overflow (``overflow[e] & capacity_bits``) or the probe contacts dropped some of the world's contacts
+    (``probe_overflow[e] != 0``; a [1] zero array when there are none); ``unconverged[e]`` and
+    ``unconverged_step[e]`` += 1 where it stopped at its iteration limit (``overflow[e] & unconverged_bits``)."""
     e = wp.tid()
-    if overflow[e] != 0:
+    bits = overflow[e]
+    dropped = int(0)
+    if probe_overflow.shape[0] > e:
+        dropped = probe_overflow[e]
+    if (bits & capacity_bits) != 0 or dropped != 0:
         counts[e] = counts[e] + 1
+        step_counts[e] = step_counts[e] + 1
+    if (bits & unconverged_bits) != 0:
+        unconverged[e] = unconverged[e] + 1
+        unconverged_step[e] = unconverged_step[e] + 1
+
+
+def count_overflow_reference(overflow, probe_overflow, capacity_bits: int, unconverged_bits: int, counts, step_counts,
+                             unconverged, unconverged_step):
+    """numpy reference of ``count_overflow_kernel``; returns new (counts, step_counts, unconverged,
+    unconverged_step)."""
+    bits = np.asarray(overflow, np.int64)
+    dropped = np.zeros(len(bits), np.int64)
+    po = np.asarray(probe_overflow, np.int64)
+    dropped[: min(len(po), len(bits))] = po[: len(bits)]
+    cap = ((bits & capacity_bits) != 0) | (dropped != 0)
+    unc = (bits & unconverged_bits) != 0
+    return (np.asarray(counts) + cap, np.asarray(step_counts) + cap, np.asarray(unconverged) + unc,
+            np.asarray(unconverged_step) + unc)

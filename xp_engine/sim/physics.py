@@ -109,7 +109,10 @@ class PhysicsCore:
         joint_pos [N, J] rad, joint_vel [N, J] rad/s, body_pose_w [N, B, 7], body_vel_w [N, B, 6] (lin, ang),
         foot_pos_w [N, F, 3] m, foot_force_w [N, F, 3] N, body_force_w [N, B, 3] N, torque [N, J] N m,
         joint_pos_target [N, J] rad (write actions here), kp_scale / kd_scale [N, J] (per-env gain scales),
-        overflow_count [N] int32 (substeps with a solver capacity overflow, cumulative).
+        overflow_count [N] int32 (substeps with a capacity overflow: solver rows or contacts, or probe contacts
+        dropped at the per-world cap; cumulative), overflow_step [N] int32 (the same, this policy step only),
+        solver_unconverged_count [N] int32 (substeps where the solver or its line search stopped at its iteration
+        limit; cumulative; not an overflow, nothing is dropped), solver_unconverged_step [N] int32 (this step).
     Reset buffers (write rows, set ``reset_mask``, call ``reset()``): reset_root_pose [N, 7], reset_root_vel [N, 6],
         reset_joint_pos [N, J], reset_joint_vel [N, J], reset_mask [N] bool.
     """
@@ -177,6 +180,7 @@ class PhysicsCore:
         self.shapes_per_env = robot.shape_count
         self._newton = newton
         self._set_contact_priority()
+        self._set_joint_limit_solref()
         self._build_solver(newton)
         timer.mark("solver")
         self._build_buffers(spawn_xyz_m)
@@ -201,6 +205,9 @@ class PhysicsCore:
             self._reset_graph = cap.graph
             timer.mark("capture")
         self.overflow_count.zero_()
+        self.overflow_step.zero_()
+        self.solver_unconverged_count.zero_()
+        self.solver_unconverged_step.zero_()
         self.reset_mask[:] = False
 
     # ----------------------------------------------------------------------------------------------- build
@@ -254,9 +261,49 @@ class PhysicsCore:
         p[: self.num_envs * self.shapes_per_env] = 1 if self.cfg.friction_combine == "average" else 0
         priority.assign(p)
 
+    def _set_joint_limit_solref(self) -> None:
+        """``SimCfg.joint_limit_solref``: every limited joint gets this raw MuJoCo (timeconst, damping ratio) instead
+        of Newton's conversion of the force-space limit gains (``mujoco.solreflimit_mode`` RAW)."""
+        if self.cfg.joint_limit_solref is None:
+            return
+        attrs = getattr(self.model, "mujoco", None)
+        solref, mode = getattr(attrs, "solreflimit", None), getattr(attrs, "solreflimit_mode", None)
+        if solref is None or mode is None:
+            raise RuntimeError("the Newton model has no mujoco.solreflimit(_mode) attributes (Newton upgrade?): "
+                               "SimCfg.joint_limit_solref needs them (or set it to None)")
+        from newton._src.solvers.mujoco.constants import SOLREF_MODE_RAW
+
+        values = solref.numpy()
+        values[:] = tuple(float(v) for v in self.cfg.joint_limit_solref)
+        solref.assign(values)
+        modes = mode.numpy()
+        modes[:] = int(SOLREF_MODE_RAW)
+        mode.assign(modes)
+
+    def _limited_dofs_per_env(self) -> int:
+        """DOFs of one env with a finite joint range (one constraint row each when at the limit)."""
+        d = self.dofs_per_env
+        lo, hi = self.model.joint_limit_lower.numpy()[:d], self.model.joint_limit_upper.numpy()[:d]
+        return int(np.count_nonzero((lo > -1e9) | (hi < 1e9)))
+
+    def _overflow_masks(self) -> tuple[int, int]:
+        """(capacity bits, unconverged bits) of the solver's per-world overflow observable."""
+        import mujoco_warp
+
+        types = mujoco_warp.OverflowType
+        unconverged = int(types.ITERATIONS) | int(types.LS_ITERATIONS)
+        if unconverged != K.UNCONVERGED_BITS:
+            raise RuntimeError("mujoco_warp's OverflowType bits moved (upgrade?): update sim/kernels.UNCONVERGED_BITS")
+        bits = self.solver.OverflowBits
+        capacity = (int(types.ALL) & ~unconverged) | int(bits.CONTACT_PIPELINE) | int(bits.SOLVER_NCONMAX)
+        return capacity, unconverged
+
     def _build_solver(self, newton) -> None:
         cfg = self.cfg
-        args = dict(njmax=cfg.njmax, nconmax=cfg.nconmax, iterations=cfg.solver_iterations,
+        self.limited_dofs_per_env = self._limited_dofs_per_env()
+        self.njmax = cfg.resolved_njmax(self.limited_dofs_per_env)
+        """Constraint rows per world the solver holds (``SimCfg.njmax``, or its worst case)."""
+        args = dict(njmax=self.njmax, nconmax=cfg.nconmax, iterations=cfg.solver_iterations,
                     ls_iterations=cfg.ls_iterations, cone=cfg.cone, solver="newton", integrator="implicitfast",
                     use_mujoco_contacts=(cfg.contact_path == "mujoco"))
         args.update(cfg.extra_solver_args)
@@ -272,13 +319,15 @@ class PhysicsCore:
             from xp_engine.sim.probe_contacts import ProbeContacts
 
             self.probe_contacts = ProbeContacts(self.model, self.terrain, self.solver.get_max_contact_count(),
-                                                cfg.contact_gap_m, self.num_envs, self.device)
+                                                cfg.contact_gap_m, self.num_envs, self.device,
+                                                max_per_world=cfg.nconmax if cfg.cap_contacts_per_world else None)
             self.pipeline, self.contacts = None, self.probe_contacts.contacts
         else:
             self._build_pipeline(newton)
         kinds = self.solver.ObservableKind
         self.obs_substep = self.solver.observables({kinds.OVERFLOW}, contacts=self.contacts)
         self.obs_last = self.solver.observables({kinds.OVERFLOW, kinds.CONTACT_F}, contacts=self.contacts)
+        self._capacity_bits, self._unconverged_bits = self._overflow_masks()
 
     def _build_pipeline(self, newton) -> None:
         cfg = self.cfg
@@ -312,6 +361,10 @@ class PhysicsCore:
         self._foot_pos = wp.zeros((n, f), dtype=wp.vec3, device=dev)
         self._foot_bodies = wp.array(self.foot_bodies, dtype=int, device=dev)
         self._overflow_count = wp.zeros(n, dtype=wp.int32, device=dev)
+        self._overflow_step = wp.zeros(n, dtype=wp.int32, device=dev)
+        self._unconverged_count = wp.zeros(n, dtype=wp.int32, device=dev)
+        self._unconverged_step = wp.zeros(n, dtype=wp.int32, device=dev)
+        self._no_probe_overflow = wp.zeros(1, dtype=wp.int32, device=dev)
         self._reset_mask = wp.zeros(n, dtype=wp.bool, device=dev)
         self._world_mask = wp.zeros(self.model.world_count + 1, dtype=wp.bool, device=dev)
         self._reset_root_pose = wp.zeros((n, 7), dtype=float, device=dev)
@@ -360,6 +413,9 @@ class PhysicsCore:
         self.joint_pos_target = t(self._q_target)
         self.kp_scale, self.kd_scale = t(self._kp_scale), t(self._kd_scale)
         self.overflow_count = t(self._overflow_count)
+        self.overflow_step = t(self._overflow_step)
+        self.solver_unconverged_count = t(self._unconverged_count)
+        self.solver_unconverged_step = t(self._unconverged_step)
         self.reset_mask = t(self._reset_mask)
         self.reset_root_pose, self.reset_root_vel = t(self._reset_root_pose), t(self._reset_root_vel)
         self.reset_joint_pos, self.reset_joint_vel = t(self._reset_joint_pos), t(self._reset_joint_vel)
@@ -372,6 +428,10 @@ class PhysicsCore:
         n, j = self.num_envs, self.num_joints
         if self.cfg.pd_mode == "drive":
             self._copy_targets_to_control()
+        self._overflow_step.zero_()
+        self._unconverged_step.zero_()
+        probe_overflow = (self.probe_contacts.world_overflow if self.probe_contacts is not None
+                          else self._no_probe_overflow)
         for k in range(steps):
             s_in, s_out = self.state_0, self.state_1
             joint_f = self.control.joint_f if self.cfg.pd_mode == "torque" else self._joint_f_scratch
@@ -385,7 +445,10 @@ class PhysicsCore:
                 self._collide(s_in)
             self.solver.step(s_in, s_out, self.control, self.contacts if (newton_contacts or last) else None,
                              self.cfg.dt_s, observables=obs)
-            wp.launch(K.count_overflow_kernel, dim=n, inputs=[obs.overflow, self._overflow_count], device=self.device)
+            wp.launch(K.count_overflow_kernel, dim=n, device=self.device,
+                      inputs=[obs.overflow, probe_overflow, self._capacity_bits, self._unconverged_bits],
+                      outputs=[self._overflow_count, self._overflow_step, self._unconverged_count,
+                               self._unconverged_step])
             if last and steps % 2 == 1:
                 self.state_0.assign(s_out)
             else:

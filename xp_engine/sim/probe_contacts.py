@@ -16,9 +16,13 @@ from xp_engine.terrain.map import TerrainMap
 
 class ProbeContacts:
     """``contacts``: the newton.Contacts the solver reads; ``probes_per_env``; ``overflow_count`` [1] int32 torch view
-    (detections whose contacts did not all fit the buffer, cumulative)."""
+    (detections whose contacts did not all fit the buffer, cumulative); ``world_count`` / ``world_overflow`` [N] int32
+    (each world's contacts at the last detection before the per-world cap, and 1 where the cap dropped some).
 
-    def __init__(self, model, terrain: TerrainMap, capacity: int, gap_m: float, num_envs: int, device: str):
+    ``max_per_world``: contacts one world may write (None: no per-world cap, any share of ``capacity``)."""
+
+    def __init__(self, model, terrain: TerrainMap, capacity: int, gap_m: float, num_envs: int, device: str,
+                 max_per_world: int | None = None):
         import newton
 
         if (int(newton.GeoType.SPHERE), int(newton.GeoType.CAPSULE), int(newton.GeoType.BOX)) != (
@@ -47,10 +51,16 @@ class ProbeContacts:
         self.probe_of_contact = wp.full(capacity, -1, dtype=wp.int32, device=device)
         self._overflow = wp.zeros(1, dtype=wp.int32, device=device)
         self.overflow_count = wp.to_torch(self._overflow)
+        self.bodies_per_env = int(model.body_count) // num_envs
+        self.max_per_world = int(max_per_world) if max_per_world is not None else 1 << 30
+        self.world_count = wp.zeros(num_envs, dtype=wp.int32, device=device)
+        self.world_overflow = wp.zeros(num_envs, dtype=wp.int32, device=device)
 
     def collide(self, state) -> None:
         """Rewrite ``contacts`` for the bodies of ``state`` (``state.body_q``)."""
         tm = self.terrain
         HC.hfield_probe_contacts(state.body_q, self.probes, self.heights, tm.origin_xy_m, tm.cell_m, self.gap_m,
                                  self.terrain_shape, self.terrain_margin, self.shape_margin, self.contacts,
-                                 self.probe_of_contact, self._overflow, self.device)
+                                 self.probe_of_contact, self._overflow, self.device, world_count=self.world_count,
+                                 world_overflow=self.world_overflow, bodies_per_world=self.bodies_per_env,
+                                 max_per_world=self.max_per_world)

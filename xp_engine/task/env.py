@@ -46,6 +46,7 @@ from xp_engine.kernels.scandots import (
 )
 from xp_engine.sim.build_timer import BuildTimer
 from xp_engine.sim.physics import PhysicsCore
+from xp_engine.sim.spawn import spawn_lift_m
 from xp_engine.task import goals as G
 from xp_engine.task import observations as O
 from xp_engine.task.commands import command_resample_due, resample_commands
@@ -195,6 +196,8 @@ class ParkourEnv(VecEnv):
         self.last_goals_frac = torch.zeros(n, **f32)
         self.last_fell = torch.zeros(n, **f32)
         self.diverged_total = torch.zeros((), device=dev, dtype=torch.long)
+        """Envs reset as diverged since construction (running total; ``diverged_step``: this step's)."""
+        self.diverged_step = torch.zeros((), device=dev, dtype=torch.long)
         body_names = self.sim.body_names
         penalized = [("trunk" in b) or ("upper" in b) or ("lower" in b) for b in body_names]
         self.penalized_bodies = torch.tensor(penalized, device=dev)
@@ -207,13 +210,15 @@ class ParkourEnv(VecEnv):
         self._handstand_dir = torch.tensor(tc.handstand_dir_w, **f32)
         self.rewards_cfg = tc.effective_rewards
         self._spawn_offset_w = torch.tensor([0.0, 0.0, self.sim.cfg.init_height_m], **f32)
+        self._spawn_lift = torch.as_tensor(spawn_lift_m(self.terrain, self.sim.cfg.init_height_m), **f32)
+        """Spawn lift [rows, cols] m where the terrain under the footprint reaches the reset pose (sim/spawn.py)."""
         self._identity_quat = torch.tensor([0.0, 0.0, 0.0, 1.0], **f32)
         self._delay_steps = torch.zeros((), device=dev, dtype=torch.int64)
         """Action delay in force [policy steps], 0-dim (a device value so a captured step reads the current one)."""
         self._delay_host = 0
         self._log_names = ([f"Episode_Reward/{name}" for name in REWARD_TERM_NAMES[:NUM_REWARD_TERMS]]
                            + ["Curriculum/terrain_level", "Episode/goals_reached_frac", "Episode/fell_frac",
-                              "Sim/contact_overflow_substeps", "Sim/diverged_resets"])
+                              "Sim/contact_overflow_substeps", "Sim/diverged_resets", "Sim/solver_unconverged_substeps"])
 
     # ----------------------------------------------------------------------------------- rsl-rl API
     @property
@@ -354,7 +359,8 @@ class ParkourEnv(VecEnv):
         time_out = time_out & ~diverged
         self._compute_rewards(st, target_yaw)
         self.rew_buf.masked_fill_(diverged, 0.0)
-        self.diverged_total += diverged.sum()
+        self.diverged_step.copy_(diverged.sum())
+        self.diverged_total += self.diverged_step
 
         self.last_actions.copy_(applied)
         self.last_dof_vel.copy_(sim.joint_vel)
@@ -419,7 +425,9 @@ class ParkourEnv(VecEnv):
         self.goals_w.copy_(torch.where(mask.view(-1, 1, 1), G.pad_goals(self.goals_table_w[lv, cl]), self.goals_w))
         # physics state
         pose = sim.reset_root_pose
-        pose[:, :3] = torch.where(m1, self.env_origin_w + self._spawn_offset_w, pose[:, :3])
+        spawn = self.env_origin_w + self._spawn_offset_w
+        spawn[:, 2] += self._spawn_lift[lv, cl]
+        pose[:, :3] = torch.where(m1, spawn, pose[:, :3])
         pose[:, 3:] = torch.where(m1, self._identity_quat, pose[:, 3:])
         sim.reset_root_vel.masked_fill_(m1, 0.0)
         lo, hi = self.cfg.reset_joint_offset_rad
@@ -504,8 +512,13 @@ class ParkourEnv(VecEnv):
             self._depth.update(refresh, force=force_refresh)
 
     def _log_values(self) -> torch.Tensor:
-        """The ``extras["log"]`` values in ``_log_names`` order, one float tensor [L] (one graph output)."""
+        """The ``extras["log"]`` values in ``_log_names`` order, one float tensor [L] (one graph output). The Sim/
+        counters are this step's (substeps with a capacity overflow, summed over the envs; envs reset as diverged;
+        substeps where the solver hit its iteration limit), so rsl-rl's mean over an iteration is a rate per step;
+        the running totals stay in ``diverged_total``, ``sim.overflow_count`` and ``sim.solver_unconverged_count``."""
+        sim = self.sim
         parts = [self.last_episode_sums.mean(dim=0),
                  torch.stack([self.terrain_levels.float().mean(), self.last_goals_frac.mean(), self.last_fell.mean(),
-                              self.sim.overflow_count.sum().float(), self.diverged_total.float()])]
+                              sim.overflow_step.sum().float(), self.diverged_step.float(),
+                              sim.solver_unconverged_step.sum().float()])]
         return torch.cat(parts)
