@@ -7,9 +7,6 @@ import warp as wp
 
 from xp_engine.kernels.common import upload_heights
 from xp_engine.kernels.hfield_contacts import (
-    GEO_BOX,
-    GEO_CAPSULE,
-    GEO_SPHERE,
     build_probes,
     hfield_probe_contacts,
     hfield_probe_contacts_numpy,
@@ -122,17 +119,17 @@ def test_non_finite_probe_writes_nothing(device):
 
 
 def test_shape_probes():
-    pts, r = shape_probes(GEO_SPHERE, (0.02, 0.0, 0.0), CELL)
+    pts, r = shape_probes("sphere", (0.02, 0.0, 0.0), CELL)
     assert pts.shape == (1, 3) and r[0] == pytest.approx(0.02)
-    pts, r = shape_probes(GEO_CAPSULE, (0.046, 0.02, 0.0), CELL)
+    pts, r = shape_probes("capsule", (0.046, 0.02, 0.0), CELL)
     np.testing.assert_allclose(pts[:, 2], [-0.02, 0.0, 0.02]) and np.testing.assert_allclose(r, 0.046)
-    pts, r = shape_probes(GEO_BOX, (0.1, 0.008, 0.008), CELL)  # the A1 calf: 8 corners + 3 points on 4 long edges
+    pts, r = shape_probes("box", (0.1, 0.008, 0.008), CELL)  # the A1 calf: 8 corners + 3 points on 4 long edges
     assert pts.shape == (8 + 4 * 3, 3) and np.all(r == 0)
     assert np.all(np.abs(pts) <= np.array([0.1, 0.008, 0.008]) + 1e-7)
     gaps = np.diff(np.unique(np.round(pts[:, 0], 6)))
     assert gaps.max() <= CELL + 1e-6  # no terrain cell fits between two probes along the long edges
     half = np.array([0.1335, 0.097, 0.057])  # the A1 trunk: 7 x 5 x 4 lattice, its 5 x 3 x 2 interior left out
-    pts, r = shape_probes(GEO_BOX, half, CELL)
+    pts, r = shape_probes("box", half, CELL)
     assert len(pts) == 7 * 5 * 4 - 5 * 3 * 2
     on_face = np.isclose(np.abs(pts), half, atol=1e-6)
     assert np.all(on_face.any(axis=1))  # every probe lies on the surface
@@ -142,13 +139,13 @@ def test_shape_probes():
     for axis in range(3):  # neighbours along each axis of a face are at most one cell apart
         assert np.diff(np.unique(np.round(pts[:, axis], 6))).max() <= CELL + 1e-6
     with pytest.raises(ValueError, match="not supported"):
-        shape_probes(6, (0.1, 0.1, 0.0), CELL)
+        shape_probes("cylinder", (0.1, 0.1, 0.0), CELL)
 
 
 def test_build_probes_places_probes_in_the_body_frame():
     # one sphere shape offset 0.1 m along the body's x, the shape rotated 90 degrees about z (irrelevant for a sphere)
     s = np.sin(np.pi / 4)
-    table = build_probes([0], [GEO_SPHERE], [(0.02, 0, 0)], [[0.1, 0, 0, 0, 0, s, s]], [5], CELL)
+    table = build_probes([0], ["sphere"], [(0.02, 0, 0)], [[0.1, 0, 0, 0, 0, s, s]], [5], CELL)
     np.testing.assert_allclose(table["local"], [[0.1, 0.0, 0.0]], atol=1e-7)
     assert table["body"].tolist() == [5] and table["shape"].tolist() == [0]
 

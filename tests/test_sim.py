@@ -121,7 +121,7 @@ def test_probe_set_follows_the_colliders():
     body = pc.probes["body"].numpy()
     local = pc.probes["local"].numpy()
     trunk = local[body == TRUNK_BODY]
-    assert len(trunk) == len(HC.shape_probes(HC.GEO_BOX, (0.19, 0.097, 0.057), 0.05)[0])  # 9 x 5 x 4 lattice surface
+    assert len(trunk) == len(HC.shape_probes("box", (0.19, 0.097, 0.057), 0.05)[0])  # 9 x 5 x 4 lattice surface
     np.testing.assert_allclose(trunk.min(axis=0), (-0.09, -0.097, -0.057), atol=1e-6)
     np.testing.assert_allclose(trunk.max(axis=0), (0.29, 0.097, 0.057), atol=1e-6)
     assert set(np.unique(body).tolist()) == {TRUNK_BODY, *CALF_BODIES, *(c - 1 for c in CALF_BODIES), *FOOT_BODIES}

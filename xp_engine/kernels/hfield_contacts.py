@@ -29,20 +29,21 @@ import math
 import numpy as np
 import warp as wp
 
-GEO_SPHERE, GEO_CAPSULE, GEO_BOX = 3, 4, 7  # newton.GeoType values (Newton 1.8)
+PROBE_KINDS = ("sphere", "capsule", "box")
+"""Shape kinds the probes cover (``xp_engine.sim.shapes`` names)."""
 
 
 # ------------------------------------------------------------------------------------------------ probes (host)
-def shape_probes(kind: int, scale, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Probe centres [k, 3] (shape frame) and radii [k] for one shape: newton GeoType ``kind``, ``scale`` as Newton
-    stores it (sphere: (r,), capsule: (r, half height along z), box: half extents)."""
-    if kind == GEO_SPHERE:
+def shape_probes(kind: str, scale, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Probe centres [k, 3] (shape frame) and radii [k] for one shape: ``kind`` "sphere", "capsule" or "box",
+    ``scale`` as Newton stores it (sphere: (r,), capsule: (r, half height along z), box: half extents)."""
+    if kind == "sphere":
         return np.zeros((1, 3), np.float32), np.array([scale[0]], np.float32)
-    if kind == GEO_CAPSULE:
+    if kind == "capsule":
         r, hh = float(scale[0]), float(scale[1])
         pts = np.array([[0.0, 0.0, -hh], [0.0, 0.0, 0.0], [0.0, 0.0, hh]], np.float32)
         return pts, np.full(3, r, np.float32)
-    if kind == GEO_BOX:
+    if kind == "box":
         # the box surface sampled on a lattice with at most one terrain cell between neighbours along every axis,
         # so that no terrain edge or corner fits between two probes on any face
         half = np.asarray(scale[:3], np.float64)
@@ -51,8 +52,7 @@ def shape_probes(kind: int, scale, cell_m: float) -> tuple[np.ndarray, np.ndarra
         on_surface = np.any(np.isclose(np.abs(grid), half, rtol=0.0, atol=1e-9), axis=1)
         pts = grid[on_surface].astype(np.float32)
         return pts, np.zeros(len(pts), np.float32)
-    raise ValueError(f"hfield contacts: shape type {kind} is not supported (sphere {GEO_SPHERE}, capsule "
-                     f"{GEO_CAPSULE}, box {GEO_BOX})")
+    raise ValueError(f"hfield contacts: shape kind {kind!r} is not supported (one of {PROBE_KINDS})")
 
 
 def _quat_rotate_np(q_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -62,12 +62,12 @@ def _quat_rotate_np(q_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v + w * t + np.cross(u, t)
 
 
-def build_probes(shape_ids, shape_type, shape_scale, shape_xform, shape_body, cell_m: float) -> dict:
+def build_probes(shape_ids, shape_kind, shape_scale, shape_xform, shape_body, cell_m: float) -> dict:
     """Probe table for the given global shape ids: ``shape`` [P] int32, ``body`` [P] int32, ``local`` [P, 3]
     (body frame) and ``radius`` [P] float32. ``shape_xform`` [S, 7] is each shape's pose in its body (p, q xyzw)."""
     shape, body, local, radius = [], [], [], []
     for s in shape_ids:
-        pts, rad = shape_probes(int(shape_type[s]), shape_scale[s], cell_m)
+        pts, rad = shape_probes(shape_kind[s], shape_scale[s], cell_m)
         x = np.asarray(shape_xform[s], np.float64)
         shape += [s] * len(pts)
         body += [int(shape_body[s])] * len(pts)

@@ -396,6 +396,18 @@ class PhysicsCore:
         self.body_sensor = SensorContact(self.model, sensing_bodies=list(range(n * bpe)),
                                          request_contact_attributes=False)
 
+    def collision_shapes(self):
+        """Env 0's robot collision shapes as plain data (``sim/shapes.py``: kinds by name, sizes, body poses)."""
+        from xp_engine.sim.shapes import env0_shapes
+
+        return env0_shapes(self)
+
+    @property
+    def foot_pos_wp(self) -> wp.array:
+        """Foot (toe centre) positions in the world [N, 4] vec3 as a Warp array, rewritten every step; the torch view
+        is ``foot_pos_w``."""
+        return self._foot_pos
+
     def _bind_views(self) -> None:
         n, c, d, b = self.num_envs, self.coords_per_env, self.dofs_per_env, self.bodies_per_env
         t = wp.to_torch

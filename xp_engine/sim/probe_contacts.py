@@ -25,21 +25,22 @@ class ProbeContacts:
                  max_per_world: int | None = None):
         import newton
 
-        if (int(newton.GeoType.SPHERE), int(newton.GeoType.CAPSULE), int(newton.GeoType.BOX)) != (
-                HC.GEO_SPHERE, HC.GEO_CAPSULE, HC.GEO_BOX):
-            raise RuntimeError("newton.GeoType numbering differs from kernels/hfield_contacts.py's (Newton upgrade?)")
+        from xp_engine.sim.shapes import geo_kind_names
+
         kinds, body = model.shape_type.numpy(), model.shape_body.numpy()
+        names = geo_kind_names()
+        kind_names = [names.get(int(k), f"geo{int(k)}") for k in kinds]
         collide = (model.shape_flags.numpy() & int(newton.ShapeFlags.COLLIDE_SHAPES)) != 0
         robot_shapes = np.flatnonzero(collide & (body >= 0))
-        unsupported = sorted({int(kinds[s]) for s in robot_shapes} - {HC.GEO_SPHERE, HC.GEO_CAPSULE, HC.GEO_BOX})
+        unsupported = sorted({kind_names[s] for s in robot_shapes} - set(HC.PROBE_KINDS))
         if unsupported:
-            raise ValueError(f"SimCfg.contact_path='probes' supports sphere, capsule and box robot shapes; this robot "
-                             f"has colliding shapes of newton.GeoType {unsupported} (use contact_path='newton')")
+            raise ValueError(f"SimCfg.contact_path='probes' supports {HC.PROBE_KINDS} robot shapes; this robot has "
+                             f"colliding shapes of kind {unsupported} (use contact_path='newton')")
         self.terrain, self.gap_m, self.device = terrain, float(gap_m), device
         self.terrain_shape = int(np.flatnonzero(kinds == int(newton.GeoType.HFIELD))[0])
         self.terrain_margin = float(model.shape_margin.numpy()[self.terrain_shape])
         self.shape_margin = model.shape_margin
-        table = HC.build_probes(robot_shapes, kinds, model.shape_scale.numpy(), model.shape_transform.numpy(), body,
+        table = HC.build_probes(robot_shapes, kind_names, model.shape_scale.numpy(), model.shape_transform.numpy(), body,
                                 terrain.cell_m)
         self.probes = {"shape": wp.array(table["shape"], dtype=wp.int32, device=device),
                        "body": wp.array(table["body"], dtype=wp.int32, device=device),

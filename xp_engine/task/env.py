@@ -342,7 +342,7 @@ class ParkourEnv(VecEnv):
 
         st = self._state()
         self.contact_filt.copy_(update_foot_contacts(sim.foot_force_w, self.last_contact, tc.contact_threshold_n))
-        feet_on_edge(self._edge_mask, self.terrain.origin_xy_m, self.terrain.cell_m, sim._foot_pos, self._on_edge)
+        feet_on_edge(self._edge_mask, self.terrain.origin_xy_m, self.terrain.cell_m, sim.foot_pos_wp, self._on_edge)
         gs = G.update_goals(self.goals_w, self.cur_goal_idx, self.reach_goal_timer, sim.root_pos_w,
                             reach_radius_m=tc.goal_reach_radius_m, reach_delay_steps=tc.goal_reach_delay_steps)
         self._goal_step = gs

@@ -40,9 +40,8 @@ MIN_SHAPE_SIZE_M = 0.002
 CAMERA_NEAR_MIN_M = 0.01
 """USD needs a positive near clipping distance [m]; the depth camera's near of 0 is raised to this."""
 
-# Newton GeoType values (newton.GeoType) of the primitives USD can represent directly.
-_GEO_SPHERE, _GEO_CAPSULE, _GEO_CYLINDER, _GEO_BOX = 3, 4, 6, 7
-_KIND_OF_GEO = {_GEO_SPHERE: "sphere", _GEO_CAPSULE: "capsule", _GEO_CYLINDER: "cylinder", _GEO_BOX: "box"}
+_USD_KINDS = ("sphere", "capsule", "cylinder", "box")
+"""Shape kinds (``xp_engine.sim.shapes`` names) that USD represents directly."""
 
 _TRUNK_COLOR = (0.90, 0.50, 0.15)
 _LINK_COLOR = (0.20, 0.20, 0.22)
@@ -85,23 +84,18 @@ class RolloutResult:
 
 def link_shapes(core) -> list[LinkShape]:
     """The collision primitives of env 0 of ``core`` (every env has the same), tiny shapes left out."""
-    model = core.model
-    n = core.shapes_per_env
-    body = model.shape_body.numpy()[:n]
-    geo = model.shape_type.numpy()[:n]
-    scale = model.shape_scale.numpy()[:n]
-    xform = model.shape_transform.numpy()[:n]
+    sh = core.collision_shapes()
     shapes = []
-    for s in range(n):
-        if float(np.max(scale[s])) < MIN_SHAPE_SIZE_M:
+    for s in range(sh.count):
+        if float(np.max(sh.scale[s])) < MIN_SHAPE_SIZE_M:
             continue
-        if int(geo[s]) not in _KIND_OF_GEO:
-            raise ValueError(f"robot shape {s} on body {core.body_names[int(body[s])]!r} has Newton GeoType "
-                             f"{int(geo[s])}; the USD export supports sphere, capsule, cylinder and box shapes")
-        shapes.append(LinkShape(index=s, body=int(body[s]), kind=_KIND_OF_GEO[int(geo[s])],
-                                size_m=tuple(float(v) for v in scale[s]),
-                                pos_b=tuple(float(v) for v in xform[s, :3]),
-                                quat_b=tuple(float(v) for v in xform[s, 3:7])))
+        if sh.kind[s] not in _USD_KINDS:
+            raise ValueError(f"robot shape {s} on body {core.body_names[int(sh.body[s])]!r} is a {sh.kind[s]}; the "
+                             f"USD export supports {_USD_KINDS}")
+        shapes.append(LinkShape(index=s, body=int(sh.body[s]), kind=sh.kind[s],
+                                size_m=tuple(float(v) for v in sh.scale[s]),
+                                pos_b=tuple(float(v) for v in sh.xform[s, :3]),
+                                quat_b=tuple(float(v) for v in sh.xform[s, 3:7])))
     return shapes
 
 
