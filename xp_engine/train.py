@@ -98,6 +98,19 @@ def _writable_dir(path: str) -> str | None:
     return None
 
 
+def check_run_args(args: argparse.Namespace, num_envs: int, iters: int) -> str | None:
+    """The message for the first out-of-range run size (teacher and student CLIs), or None."""
+    if num_envs < 1:
+        return f"--num-envs must be >= 1, got {num_envs}"
+    if iters < 1:
+        return f"--max-iterations must be >= 1, got {iters}"
+    if args.max_minutes is not None and not args.max_minutes > 0:
+        return f"--max-minutes must be > 0, got {args.max_minutes}"
+    if args.save_interval is not None and args.save_interval < 1:
+        return f"--save-interval must be >= 1 (iterations between checkpoints), got {args.save_interval}"
+    return None
+
+
 def expected_obs_layout(env_cfg) -> dict[str, int]:
     """The observation groups' widths of ``env_cfg``'s env, without building it."""
     from xp_engine.task import observations as O
@@ -145,14 +158,9 @@ def _train_teacher(args: argparse.Namespace):
     task = args.task or task
     num_envs = args.num_envs if args.num_envs is not None else num_envs
     iters = args.max_iterations if args.max_iterations is not None else iters
-    if num_envs < 1:
-        return _fail(f"--num-envs must be >= 1, got {num_envs}")
-    if iters < 1:
-        return _fail(f"--max-iterations must be >= 1, got {iters}")
-    if args.max_minutes is not None and not args.max_minutes > 0:
-        return _fail(f"--max-minutes must be > 0, got {args.max_minutes}")
-    if args.save_interval is not None and args.save_interval < 1:
-        return _fail(f"--save-interval must be >= 1 (iterations between checkpoints), got {args.save_interval}")
+    bad = check_run_args(args, num_envs, iters)
+    if bad:
+        return _fail(bad)
     why = _writable_dir(args.log_dir)
     if why:
         return _fail(f"--log-dir {args.log_dir!r}: {why}")

@@ -13,9 +13,10 @@ PANELS = (("mean_reward", "mean episode reward"), ("terrain_level", "mean terrai
           ("goals_reached_frac", "goals reached (fraction)"), ("fell_frac", "episodes ended by a fall (fraction)"))
 
 
-def write_curve(curve: list[dict], folder: str) -> tuple[str, str]:
-    """Write ``curve`` (one dict per iteration, ``ParkourRunner.curve``) as JSON and a 2 x 2 PNG into ``folder``,
-    atomically; returns the two paths."""
+def write_curve(curve: list[dict], folder: str, panels=PANELS, title: str = "",
+                what: str = "training") -> tuple[str, str]:
+    """Write ``curve`` (one dict per iteration, ``ParkourRunner.curve``) as JSON and a 2 x 2 PNG of ``panels``
+    ((key, title) pairs) into ``folder``, atomically; returns the two paths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -30,14 +31,14 @@ def write_curve(curve: list[dict], folder: str) -> tuple[str, str]:
     atomic_write(js, write_json, suffix=".json")
     its = [c["iteration"] for c in curve]
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
-    for ax, (key, title) in zip(axes.flat, PANELS):
+    for ax, (key, panel) in zip(axes.flat, panels):
         ax.plot(its, [c.get(key, float("nan")) for c in curve], lw=1.0)
-        ax.set_title(title, fontsize=10)
+        ax.set_title(panel, fontsize=10)
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("iteration")
     minutes = curve[-1].get("wall_s", 0.0) / 60.0 if curve else 0.0
-    fig.suptitle(f"{len(curve)} iterations, {minutes:.1f} min of training", fontsize=11)
+    fig.suptitle(f"{title}{len(curve)} iterations, {minutes:.1f} min of {what}", fontsize=11)
     fig.tight_layout()
     atomic_write(png, lambda tmp: fig.savefig(tmp, dpi=90, format="png"), suffix=".png")
     plt.close(fig)

@@ -33,7 +33,7 @@ import torch
 from rsl_rl.algorithms import Distillation
 from torch import nn
 
-from xp_engine.learning.ppo import PPOCfg, atomic_torch_save, atomic_write
+from xp_engine.learning.ppo import PPOCfg
 from xp_engine.learning.runner import CHECKPOINT_FORMAT, ROBOT, ParkourRunner
 from xp_engine.learning.student import HEADING_COLS, HEADING_MODES, STUDENT_OBS_GROUPS
 
@@ -273,34 +273,9 @@ STUDENT_PANELS = (("action_loss", "action loss mean ||a_t - a_s||"), ("heading_e
 
 def write_student_curve(curve: list[dict], folder: str) -> tuple[str, str]:
     """``curve.json`` and ``curve.png`` (action loss, heading error, goals reached, reward) into ``folder``."""
-    import json
+    from xp_engine.learning.curve import write_curve
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    js, png = os.path.join(folder, "curve.json"), os.path.join(folder, "curve.png")
-
-    def write_json(tmp: str) -> None:
-        with open(tmp, "w") as f:
-            json.dump(curve, f)
-
-    atomic_write(js, write_json, suffix=".json")
-    its = [c["iteration"] for c in curve]
-    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
-    for ax, (key, title) in zip(axes.flat, STUDENT_PANELS):
-        ax.plot(its, [c.get(key, float("nan")) for c in curve], lw=1.0)
-        ax.set_title(title, fontsize=10)
-        ax.grid(alpha=0.3)
-    for ax in axes[1]:
-        ax.set_xlabel("iteration")
-    minutes = curve[-1].get("wall_s", 0.0) / 60.0 if curve else 0.0
-    fig.suptitle(f"depth student: {len(curve)} iterations, {minutes:.1f} min of distillation", fontsize=11)
-    fig.tight_layout()
-    atomic_write(png, lambda tmp: fig.savefig(tmp, dpi=90, format="png"), suffix=".png")
-    plt.close(fig)
-    return js, png
+    return write_curve(curve, folder, panels=STUDENT_PANELS, title="depth student: ", what="distillation")
 
 
 # --------------------------------------------------------------------------------------------------- runner
@@ -340,19 +315,8 @@ class StudentRunner(ParkourRunner):
             raise ValueError("StudentRunner: load a teacher first (load_teacher or load)")
         super().learn(num_learning_iterations, init_at_random_ep_len=init_at_random_ep_len, max_minutes=max_minutes)
 
-    def save(self, path: str, infos: dict | None = None) -> None:
-        saved = self.alg.save()
-        saved["iter"] = int(self.current_learning_iteration)
-        saved["meta"] = self.meta
-        saved["env_state"] = self.env.state_dict()
-        saved["rng_state"] = {"torch": torch.get_rng_state()}
-        if torch.cuda.is_available():
-            saved["rng_state"]["cuda"] = torch.cuda.get_rng_state_all()
-        saved["curve"] = list(self.curve)
-        atomic_torch_save(saved, path)
-        self.logger.save_model(path, self.current_learning_iteration)
-        if self.logger.writer is not None and self.curve:
-            write_student_curve(self.curve, os.path.dirname(path))
+    def write_curve(self, folder: str) -> None:
+        write_student_curve(self.curve, folder)
 
     def load(self, path: str, load_cfg: dict | None = None, strict: bool = True,
              map_location: str | None = None) -> dict:
@@ -360,13 +324,7 @@ class StudentRunner(ParkourRunner):
         check_student_checkpoint(ckpt, self.meta, path)
         self.alg.load(ckpt, {"student": True, "teacher": True, "optimizer": True, "iteration": True}, strict)
         self.current_learning_iteration = int(ckpt["iter"])
-        self.env.load_state_dict(ckpt["env_state"])
-        rng = ckpt.get("rng_state", {})
-        if "torch" in rng:
-            torch.set_rng_state(rng["torch"].cpu())
-        if "cuda" in rng and torch.cuda.is_available() and len(rng["cuda"]) == torch.cuda.device_count():
-            torch.cuda.set_rng_state_all([s.cpu() for s in rng["cuda"]])
-        self.curve = list(ckpt.get("curve", []))
+        self.restore_run_state(ckpt)
         return ckpt
 
 

@@ -47,6 +47,13 @@ def policy_io_spec(env, ppo_cfg: PPOCfg, task: str) -> dict:
         "input_groups": ["policy", "scandots"],
         "input_sizes": [n_pol, n_scan],
         "runs_inside": ["estimator (base velocity)", "history encoder (latent)"],
+        **action_contract(env),
+    }
+
+
+def action_contract(env) -> dict:
+    """What every exported policy's actions mean on the robot: scale, clip, default pose, joint order, period."""
+    return {
         "num_actions": int(env.num_actions),
         "action_scale_rad": float(env.task_cfg.action_scale),
         "action_clip": float(env.task_cfg.action_clip),

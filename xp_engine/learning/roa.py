@@ -166,10 +166,11 @@ class ROAPPO(PPO):
         return self._finish_update(sums, num, coef, train_hist)
 
     def _minibatch_step(self, obs, actions, values_old, returns, old_log_prob, advantages, old_params,
-                        train_hist: bool, set_to_none: bool) -> torch.Tensor:
+                        train_hist: bool, set_to_none: bool, extra_losses: bool = True) -> torch.Tensor:
         """One PPO + ROA + estimator (+ history encoder) gradient step on a minibatch; returns the 7 logged values
         [value, surrogate, entropy, priv_reg, kl, estimator, history] as a device tensor. No host reads, no
-        data-dependent branches: the same function is replayed as a CUDA graph (``graph_update``)."""
+        data-dependent branches: the same function is replayed as a CUDA graph (``graph_update``). Without
+        ``extra_losses`` only the PPO and ROA terms are stepped (the estimator and history encoder stay put)."""
         actor = self._raw_actor
         adv = advantages.squeeze(-1)
         if self.normalize_advantage_per_mini_batch:
@@ -206,7 +207,9 @@ class ROAPPO(PPO):
         # the three losses touch disjoint parameters (the estimate and the history latent enter the PPO and ROA
         # terms detached), so one backward serves the three optimizers
         loss = surrogate_loss + self.value_loss_coef * value_loss - self.entropy_coef * entropy.mean() \
-            + self._coef_t * priv_reg + est_loss + (hist_loss if train_hist else 0.0)
+            + self._coef_t * priv_reg
+        if extra_losses:
+            loss = loss + est_loss + (hist_loss if train_hist else 0.0)
         ppo_params, est_params, hist_params = self._groups
         for opt in (self.optimizer, self.estimator_optimizer, self.history_optimizer):
             opt.zero_grad(set_to_none=set_to_none)
@@ -215,10 +218,11 @@ class ROAPPO(PPO):
             self.reduce_parameters()  # every actor and critic gradient, the estimator's and history's included
         nn.utils.clip_grad_norm_(ppo_params["actor"], self.max_grad_norm)
         nn.utils.clip_grad_norm_(ppo_params["critic"], self.max_grad_norm)
-        nn.utils.clip_grad_norm_(est_params, self.extra_grad_clip)
         self.optimizer.step()
-        self.estimator_optimizer.step()
-        if train_hist:
+        if extra_losses:
+            nn.utils.clip_grad_norm_(est_params, self.extra_grad_clip)
+            self.estimator_optimizer.step()
+        if extra_losses and train_hist:
             nn.utils.clip_grad_norm_(hist_params, self.extra_grad_clip)
             self.history_optimizer.step()
         return torch.stack([value_loss.detach(), surrogate_loss.detach(), entropy.mean().detach(), priv_reg.detach(),
@@ -252,61 +256,22 @@ class ROAPPO(PPO):
     def _update_two_passes(self) -> dict[str, float]:
         """The PPO epochs with the estimator and history encoder frozen, then their own pass over as many
         minibatches (``separate_extra_pass=True``; the actor's inputs stay fixed during the PPO epochs)."""
-        actor, critic = self._raw_actor, self._raw_critic
+        actor = self._raw_actor
         if self.update_with_true_state:
             actor.hist_encoding, actor.use_estimator = False, False
         coef = self.priv_reg_coef
         train_hist = self.history_iteration
-        dev = self.device
-        sums = torch.zeros(7, device=dev)
-        num = 0
-        amp = dict(device_type=torch.device(dev).type, enabled=self.use_mixed_precision, dtype=torch.bfloat16)
+        self._coef_t.fill_(coef)
+        sums, num = torch.zeros(7, device=self.device), 0
         for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
-            adv = batch.advantages.squeeze(-1)
-            if self.normalize_advantage_per_mini_batch:
-                adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-            with torch.autocast(**amp):
-                self.actor(batch.observations, stochastic_output=True)
-                log_prob = self.actor.get_output_log_prob(batch.actions)
-                values = self.critic(batch.observations)
-                dist_params = tuple(self.actor.output_distribution_params)
-                entropy = self.actor.output_entropy
-                s = actor.split(batch.observations)
-                z_priv = actor.priv_encoder(s["priv_latent"])
-                with torch.no_grad():
-                    z_hist = actor.history_encoder(s["history"])
-                priv_reg = torch.linalg.vector_norm(z_priv - z_hist, dim=-1).mean()
-            with torch.no_grad():
-                kl_mean = actor.get_kl_divergence(batch.old_distribution_params, dist_params).mean()
-                if self.is_multi_gpu:
-                    torch.distributed.all_reduce(kl_mean, op=torch.distributed.ReduceOp.SUM)
-                    kl_mean /= self.gpu_world_size
-                if self.desired_kl is not None and self.schedule == "adaptive":
-                    self._adapt_lr(kl_mean)
-            ratio = torch.exp(log_prob - batch.old_actions_log_prob.squeeze(-1))
-            surrogate = torch.max(-adv * ratio, -adv * torch.clamp(ratio, 1.0 - self.clip_param, 1.0 + self.clip_param))
-            surrogate_loss = surrogate.mean()
-            if self.use_clipped_value_loss:
-                v_clipped = batch.values + (values - batch.values).clamp(-self.clip_param, self.clip_param)
-                value_loss = torch.max((values - batch.returns).pow(2), (v_clipped - batch.returns).pow(2)).mean()
-            else:
-                value_loss = (batch.returns - values).pow(2).mean()
-            loss = surrogate_loss + self.value_loss_coef * value_loss - self.entropy_coef * entropy.mean() \
-                + coef * priv_reg
-            self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            if self.is_multi_gpu:
-                self.reduce_parameters()
-            nn.utils.clip_grad_norm_(actor.parameters(), self.max_grad_norm)
-            nn.utils.clip_grad_norm_(critic.parameters(), self.max_grad_norm)
-            self.optimizer.step()
-            sums[:5] += torch.stack([value_loss.detach(), surrogate_loss.detach(), entropy.mean().detach(),
-                                     priv_reg.detach(), kl_mean]).float()
+            sums += self._minibatch_step(batch.observations, batch.actions, batch.values, batch.returns,
+                                         batch.old_actions_log_prob, batch.advantages, batch.old_distribution_params,
+                                         train_hist, set_to_none=True, extra_losses=False)
             num += 1
         self.counter += 1
         est, hist = self._update_estimator_and_history()
-        sums[5] += est * max(num, 1)
-        sums[6] += hist * max(num, 1)
+        sums[5] = est * max(num, 1)
+        sums[6] = hist * max(num, 1)
         return self._finish_update(sums, num, coef, train_hist)
 
     def _update_estimator_and_history(self) -> tuple[torch.Tensor, torch.Tensor]:

@@ -193,9 +193,13 @@ class ParkourRunner(OnPolicyRunner):
         atomic_torch_save(saved, path)
         self.logger.save_model(path, self.current_learning_iteration)
         if self.logger.writer is not None and self.curve:
-            from xp_engine.learning.curve import write_curve
+            self.write_curve(os.path.dirname(path))
 
-            write_curve(self.curve, os.path.dirname(path))
+    def write_curve(self, folder: str) -> None:
+        """``curve.json`` / ``curve.png`` of this run into ``folder``."""
+        from xp_engine.learning.curve import write_curve
+
+        write_curve(self.curve, folder)
 
     def load(self, path: str, load_cfg: dict | None = None, strict: bool = True,
              map_location: str | None = None) -> dict:
@@ -205,6 +209,11 @@ class ParkourRunner(OnPolicyRunner):
         check_checkpoint(ckpt, self.meta, path)
         if self.alg.load(ckpt, load_cfg, strict):
             self.current_learning_iteration = int(ckpt["iter"])
+        self.restore_run_state(ckpt)
+        return ckpt
+
+    def restore_run_state(self, ckpt: dict) -> None:
+        """The env state, RNG states and curve of a checkpoint written by ``save``."""
         # with several ranks every rank keeps its own random streams (seeded per rank): restoring rank 0's
         # everywhere would make the ranks' rollouts identical
         self.env.load_state_dict(ckpt["env_state"], restore_rng=not self.is_distributed)
@@ -214,4 +223,3 @@ class ParkourRunner(OnPolicyRunner):
         if "cuda" in rng and torch.cuda.is_available() and len(rng["cuda"]) == torch.cuda.device_count():
             torch.cuda.set_rng_state_all([s.cpu() for s in rng["cuda"]])
         self.curve = list(ckpt.get("curve", []))
-        return ckpt

@@ -55,6 +55,7 @@ def depth_layout(env_cfg) -> dict:
 
 def student_io_spec(env, cfg, task: str) -> dict:
     """The contract of the exported student (``student.DeployableStudent``)."""
+    from xp_engine.learning.policy_io import action_contract
     from xp_engine.learning.student import GRU_HIDDEN, HIDDEN_DIM, LATENT_DIM
 
     n_pol = int(env.get_observations()["policy"].shape[-1])
@@ -82,13 +83,7 @@ def student_io_spec(env, cfg, task: str) -> dict:
                      "layout": "predicted (delta_yaw, delta_next_yaw) rad, fed to the actor"}],
         "input_groups": ["depth", "policy", "hidden", "fresh"],
         "runs_inside": ["depth encoder + GRU", "estimator (base velocity)", "history encoder (latent)"],
-        "num_actions": int(env.num_actions),
-        "action_scale_rad": float(env.task_cfg.action_scale),
-        "action_clip": float(env.task_cfg.action_clip),
-        "default_joint_pos_rad": [float(v) for v in env.sim.cfg.default_joint_pos_rad],
-        "joint_order": "FR, FL, RR, RL x (hip, thigh, calf)",
-        "policy_dt_s": float(env.step_dt),
-        "q_target": "default_joint_pos_rad + action_scale_rad * clip(action, -action_clip, action_clip)",
+        **action_contract(env),
         "heading_mode_in_training": cfg.heading,
     }
 
@@ -108,14 +103,11 @@ def run_student(args) -> int:
         return _fail(f"--task {task!r} is not a preset ({sorted(ENV_PRESETS)})")
     num_envs = args.num_envs if args.num_envs is not None else (1024 if cuda else 4)
     iters = args.max_iterations if args.max_iterations is not None else (5000 if cuda else 2)
-    if num_envs < 1:
-        return _fail(f"--num-envs must be >= 1, got {num_envs}")
-    if iters < 1:
-        return _fail(f"--max-iterations must be >= 1, got {iters}")
-    if args.max_minutes is not None and not args.max_minutes > 0:
-        return _fail(f"--max-minutes must be > 0, got {args.max_minutes}")
-    if args.save_interval is not None and args.save_interval < 1:
-        return _fail(f"--save-interval must be >= 1, got {args.save_interval}")
+    from xp_engine.train import check_run_args
+
+    bad = check_run_args(args, num_envs, iters)
+    if bad:
+        return _fail(bad)
     heading = getattr(args, "heading", None) or "mts"
     if not args.teacher and not args.resume:
         return _fail("--student needs --teacher CKPT (a teacher checkpoint of xp_engine.train), or --resume a "
