@@ -11,6 +11,15 @@ most one terrain cell apart along every axis (corners, edges and faces). A probe
 - ``p`` below it: ``n = (c - p) / d`` (the shortest way out), separation ``-d - r``;
 - ``d`` ~ 0: ``n`` = the face normal of the triangle under ``p``.
 
+**Vertical walls** (``move_x`` / ``move_y``, the reference's terrain mesh): the reference turns its heightfield into
+a triangle mesh whose vertex on the low side of a jump steeper than its slope threshold moves one cell towards the
+high side (``xp_engine.terrain.mesh.vertex_moves``), so hurdles, steps, gap edges and stone sides have vertical
+faces; the plain grid makes each of them a ramp one cell wide. Given the per-vertex moves (int8 [nx, ny], in cells),
+the kernel tests the probe against that mesh: vertex (i, j) sits at ``(x0 + (i + move_x) cell, y0 + (j + move_y)
+cell)``. Where a vertex near the probe moved, the search covers one more cell on every side (a moved vertex's
+triangles reach one cell further) and "above or below" is decided by the highest mesh triangle over ``p``'s xy;
+elsewhere the work is the plain grid's. Zero moves give the plain grid.
+
 A probe whose centre lies outside the grid's xy extent gets no contact: there is no terrain off the grid (as for
 Newton's and MuJoCo's heightfields), where clamping to the edge cells used to extend the edge as a surface and
 report a probe below it as penetrating by its whole distance to the edge.
@@ -77,6 +86,21 @@ def build_probes(shape_ids, shape_kind, shape_scale, shape_xform, shape_body, ce
             "local": np.concatenate(local).astype(np.float32), "radius": np.concatenate(radius).astype(np.float32)}
 
 
+def wall_moves(heights_m: np.ndarray, cell_m: float, vertical_step_m: float = 0.0,
+               max_slope: float = 1.5) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex moves (int8 [nx, ny] along x and y, in cells) of the reference's terrain mesh: a jump between
+    neighbours of more than ``max_slope * cell_m`` (reference slope_treshold 1.5: 0.075 m at 5 cm cells) moves the
+    low vertex one cell towards the high one. With a height quantum (``vertical_step_m`` > 0, the reference's
+    vertical_scale) the jump is compared in whole height units, as the reference compares its int16 heightfield
+    (15 units at 5 cm / 5 mm), so a jump of exactly the threshold is not a wall."""
+    from xp_engine.terrain.mesh import vertex_moves
+
+    h = np.asarray(heights_m, np.float64)
+    if vertical_step_m > 0:
+        return vertex_moves(np.round(h / vertical_step_m), round(max_slope * cell_m / vertical_step_m, 9))
+    return vertex_moves(h, max_slope * cell_m)
+
+
 # ------------------------------------------------------------------------------------------------- Warp kernel
 @wp.func
 def _closest_on_triangle(p: wp.vec3, a: wp.vec3, b: wp.vec3, c: wp.vec3) -> wp.vec3:
@@ -117,6 +141,74 @@ def _vertex(heights: wp.array2d[wp.float32], i: int, j: int, x0: float, y0: floa
 
 
 @wp.func
+def _moved_vertex(heights: wp.array2d[wp.float32], move_x: wp.array2d[wp.int8], move_y: wp.array2d[wp.int8], i: int,
+                  j: int, x0: float, y0: float, cell: float) -> wp.vec3:
+    """Vertex (i, j) of the wall mesh: moved ``move_x``, ``move_y`` cells (the reference's vertical faces)."""
+    return wp.vec3(x0 + float(i + int(move_x[i, j])) * cell, y0 + float(j + int(move_y[i, j])) * cell, heights[i, j])
+
+
+@wp.func
+def _mesh_vertex(heights: wp.array2d[wp.float32], move_x: wp.array2d[wp.int8], move_y: wp.array2d[wp.int8],
+                 moved: int, i: int, j: int, x0: float, y0: float, cell: float) -> wp.vec3:
+    """Vertex (i, j) of the wall mesh where ``moved`` != 0, else of the plain grid."""
+    if moved != 0:
+        return _moved_vertex(heights, move_x, move_y, i, j, x0, y0, cell)
+    return _vertex(heights, i, j, x0, y0, cell)
+
+
+@wp.func
+def _height_in_triangle(p: wp.vec3, a: wp.vec3, b: wp.vec3, c: wp.vec3, cell: float):
+    """(1 if p's xy lies in triangle abc's xy projection, else 0; the triangle's height there; its upward unit
+    normal). A triangle standing vertical (zero projected area, a wall face) contains nothing."""
+    det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])
+    inside = int(0)
+    h = float(-1.0e30)
+    n = wp.vec3(0.0, 0.0, 1.0)
+    if wp.abs(det) > 1.0e-6 * cell * cell:
+        l1 = ((p[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (p[1] - a[1])) / det
+        l2 = ((b[0] - a[0]) * (p[1] - a[1]) - (p[0] - a[0]) * (b[1] - a[1])) / det
+        l0 = 1.0 - l1 - l2
+        if l0 >= -1.0e-6 and l1 >= -1.0e-6 and l2 >= -1.0e-6:
+            inside = 1
+            h = l0 * a[2] + l1 * b[2] + l2 * c[2]
+            n = wp.normalize(wp.cross(b - a, c - a))
+            if n[2] < 0.0:
+                n = -n
+    return inside, h, n
+
+
+@wp.func
+def _surface_under_moved(heights: wp.array2d[wp.float32], move_x: wp.array2d[wp.int8], move_y: wp.array2d[wp.int8],
+                         p: wp.vec3, x0: float, y0: float, cell: float):
+    """(found, height, upward face normal) of the highest wall-mesh triangle over p's xy, searched in the 3 x 3
+    cells around p (a moved vertex goes at most one cell)."""
+    nx = heights.shape[0]
+    ny = heights.shape[1]
+    iu = wp.clamp(int(wp.floor((p[0] - x0) / cell)), 0, nx - 2)
+    jv = wp.clamp(int(wp.floor((p[1] - y0) / cell)), 0, ny - 2)
+    found = int(0)
+    h_best = float(-1.0e30)
+    n_best = wp.vec3(0.0, 0.0, 1.0)
+    for i in range(wp.max(iu - 1, 0), wp.min(iu + 1, nx - 2) + 1):
+        for j in range(wp.max(jv - 1, 0), wp.min(jv + 1, ny - 2) + 1):
+            v00 = _moved_vertex(heights, move_x, move_y, i, j, x0, y0, cell)
+            v10 = _moved_vertex(heights, move_x, move_y, i + 1, j, x0, y0, cell)
+            v01 = _moved_vertex(heights, move_x, move_y, i, j + 1, x0, y0, cell)
+            v11 = _moved_vertex(heights, move_x, move_y, i + 1, j + 1, x0, y0, cell)
+            ina, ha, na = _height_in_triangle(p, v00, v10, v11, cell)
+            if ina == 1 and ha > h_best:
+                found = 1
+                h_best = ha
+                n_best = na
+            inb, hb, nb = _height_in_triangle(p, v00, v11, v01, cell)
+            if inb == 1 and hb > h_best:
+                found = 1
+                h_best = hb
+                n_best = nb
+    return found, h_best, n_best
+
+
+@wp.func
 def _surface_under(heights: wp.array2d[wp.float32], p: wp.vec3, x0: float, y0: float, cell: float):
     """Surface height and the face normal of the triangle under p's xy (clamped to the grid)."""
     nx = heights.shape[0]
@@ -150,6 +242,9 @@ def hfield_probe_contacts_kernel(
     probe_local: wp.array[wp.vec3],
     probe_radius: wp.array[wp.float32],
     heights: wp.array2d[wp.float32],
+    move_x: wp.array2d[wp.int8],
+    move_y: wp.array2d[wp.int8],
+    walls: int,
     x0: float,
     y0: float,
     cell: float,
@@ -193,21 +288,28 @@ def hfield_probe_contacts_kernel(
     i_hi = wp.clamp(int(wp.floor((p[0] - x0 + span) / cell)), 0, nx - 2)
     j_lo = wp.clamp(int(wp.floor((p[1] - y0 - span) / cell)), 0, ny - 2)
     j_hi = wp.clamp(int(wp.floor((p[1] - y0 + span) / cell)), 0, ny - 2)
-    # early out: the probe is above every vertex of its block by more than its reach
+    # early out: the probe is above every vertex of its block by more than its reach (with walls the block grows by
+    # a cell on every side: a moved vertex's triangles reach one cell further)
     top = float(-1.0e30)
-    for i in range(i_lo, i_hi + 2):
-        for j in range(j_lo, j_hi + 2):
+    moved = int(0)
+    for i in range(wp.max(i_lo - walls, 0), wp.min(i_hi + 1 + walls, nx - 1) + 1):
+        for j in range(wp.max(j_lo - walls, 0), wp.min(j_hi + 1 + walls, ny - 1) + 1):
             top = wp.max(top, heights[i, j])
+            if walls != 0:
+                moved = moved | int(move_x[i, j]) | int(move_y[i, j])
     if p[2] - reach > top:
         return
+    ext = int(0)
+    if moved != 0:
+        ext = 1
     best = float(1.0e30)
     c_best = p
-    for i in range(i_lo, i_hi + 1):
-        for j in range(j_lo, j_hi + 1):
-            v00 = _vertex(heights, i, j, x0, y0, cell)
-            v10 = _vertex(heights, i + 1, j, x0, y0, cell)
-            v01 = _vertex(heights, i, j + 1, x0, y0, cell)
-            v11 = _vertex(heights, i + 1, j + 1, x0, y0, cell)
+    for i in range(wp.max(i_lo - ext, 0), wp.min(i_hi + ext, nx - 2) + 1):
+        for j in range(wp.max(j_lo - ext, 0), wp.min(j_hi + ext, ny - 2) + 1):
+            v00 = _mesh_vertex(heights, move_x, move_y, ext, i, j, x0, y0, cell)
+            v10 = _mesh_vertex(heights, move_x, move_y, ext, i + 1, j, x0, y0, cell)
+            v01 = _mesh_vertex(heights, move_x, move_y, ext, i, j + 1, x0, y0, cell)
+            v11 = _mesh_vertex(heights, move_x, move_y, ext, i + 1, j + 1, x0, y0, cell)
             ca = _closest_on_triangle(p, v00, v10, v11)
             da = wp.length_sq(p - ca)
             if da < best:
@@ -219,6 +321,11 @@ def hfield_probe_contacts_kernel(
                 best = db
                 c_best = cb
     h, n_face = _surface_under(heights, p, x0, y0, cell)
+    if ext != 0:
+        found, h_m, n_m = _surface_under_moved(heights, move_x, move_y, p, x0, y0, cell)
+        if found != 0:
+            h = h_m
+            n_face = n_m
     below = p[2] < h
     d = wp.sqrt(best)
     n = n_face
@@ -274,9 +381,11 @@ def _clamp_count_kernel(count: wp.array[wp.int32], max_contacts: int, overflow: 
 def hfield_probe_contacts(body_q, probes: dict, heights, origin_xy_m, cell_m: float, gap_m: float, terrain_shape: int,
                           terrain_margin: float, shape_margin, contacts, probe_of_contact, overflow, device, *,
                           world_count=None, world_overflow=None, bodies_per_world: int = 1 << 30,
-                          max_per_world: int = 1 << 30) -> None:
+                          max_per_world: int = 1 << 30, move_x=None, move_y=None, walls: bool = True) -> None:
     """Rewrite ``contacts`` (a newton.Contacts) with the probe contacts; graph-capturable (no host reads).
     ``probes``: device arrays from ``build_probes``; ``overflow`` [1] int32 counts detections that ran out of slots.
+    ``move_x`` / ``move_y``: int8 wp.array2d [nx, ny] vertex moves of the wall mesh (``wall_moves``), used where
+    ``walls``; None: the plain grid (ramps), with zero moves allocated here (not for a captured step: pass arrays).
 
     Per-world cap: world ``probe_body // bodies_per_world`` keeps at most ``max_per_world`` contacts (which ones is
     up to the launch order); ``world_count`` [W] int32 receives each world's contacts before the cap and
@@ -286,11 +395,15 @@ def hfield_probe_contacts(body_q, probes: dict, heights, origin_xy_m, cell_m: fl
         world_count = wp.zeros(1, dtype=wp.int32, device=device)
         world_overflow = wp.zeros(1, dtype=wp.int32, device=device)
         bodies_per_world = 1 << 30
+    if move_x is None or move_y is None:
+        move_x = wp.zeros(heights.shape, dtype=wp.int8, device=device)
+        move_y = wp.zeros(heights.shape, dtype=wp.int8, device=device)
+        walls = False
     wp.launch(_begin_detection_kernel, dim=world_count.shape[0], device=device,
               inputs=[contacts.rigid_contact_count, contacts.contact_generation, world_count, world_overflow])
     wp.launch(hfield_probe_contacts_kernel, dim=probes["shape"].shape[0], device=device,
-              inputs=[body_q, probes["body"], probes["shape"], probes["local"], probes["radius"], heights,
-                      float(origin_xy_m[0]), float(origin_xy_m[1]), float(cell_m), float(gap_m), int(terrain_shape),
+              inputs=[body_q, probes["body"], probes["shape"], probes["local"], probes["radius"], heights, move_x,
+                      move_y, int(bool(walls)), float(origin_xy_m[0]), float(origin_xy_m[1]), float(cell_m), float(gap_m), int(terrain_shape),
                       float(terrain_margin), shape_margin, cap, int(bodies_per_world), int(max_per_world)],
               outputs=[contacts.rigid_contact_count, contacts.rigid_contact_shape0, contacts.rigid_contact_shape1,
                        contacts.rigid_contact_point0, contacts.rigid_contact_point1, contacts.rigid_contact_offset0,
@@ -326,15 +439,37 @@ def _closest_on_triangle_np(p, a, b, c):
     return a + ab * (vb * denom) + ac * (vc * denom)
 
 
+def _height_in_triangle_np(p, a, b, c, cell_m):
+    det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])
+    if abs(det) <= 1e-6 * cell_m * cell_m:
+        return None
+    l1 = ((p[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (p[1] - a[1])) / det
+    l2 = ((b[0] - a[0]) * (p[1] - a[1]) - (p[0] - a[0]) * (b[1] - a[1])) / det
+    l0 = 1.0 - l1 - l2
+    if min(l0, l1, l2) < -1e-6:
+        return None
+    n = np.cross(b - a, c - a)
+    n = n / np.linalg.norm(n)
+    return l0 * a[2] + l1 * b[2] + l2 * c[2], (n if n[2] >= 0 else -n)
+
+
 def hfield_probe_contacts_numpy(probe_world: np.ndarray, radius: np.ndarray, heights: np.ndarray, origin_xy_m,
-                                cell_m: float, gap_m: float) -> list[dict | None]:
-    """Per probe (world centres [P, 3], radii [P]): None, or {separation, normal, point0} as in the kernel."""
+                                cell_m: float, gap_m: float, move_x: np.ndarray | None = None,
+                                move_y: np.ndarray | None = None) -> list[dict | None]:
+    """Per probe (world centres [P, 3], radii [P]): None, or {separation, normal, point0} as in the kernel;
+    ``move_x`` / ``move_y`` [nx, ny] the wall mesh's vertex moves (None: the plain grid)."""
     h = np.asarray(heights, np.float64)
     nx, ny = h.shape
     x0, y0 = float(origin_xy_m[0]), float(origin_xy_m[1])
+    walls = move_x is not None and move_y is not None
+    mx = np.asarray(move_x, np.int64) if walls else np.zeros(h.shape, np.int64)
+    my = np.asarray(move_y, np.int64) if walls else np.zeros(h.shape, np.int64)
 
     def vert(i, j):
         return np.array([x0 + i * cell_m, y0 + j * cell_m, h[i, j]])
+
+    def moved(i, j):
+        return np.array([x0 + (i + mx[i, j]) * cell_m, y0 + (j + my[i, j]) * cell_m, h[i, j]])
 
     out = []
     for p, r in zip(np.asarray(probe_world, np.float64), np.asarray(radius, np.float64)):
@@ -348,13 +483,17 @@ def hfield_probe_contacts_numpy(probe_world: np.ndarray, radius: np.ndarray, hei
         span = max(reach, cell_m)
         i_lo, i_hi = np.clip(np.floor((p[0] - x0 + np.array([-span, span])) / cell_m).astype(int), 0, nx - 2)
         j_lo, j_hi = np.clip(np.floor((p[1] - y0 + np.array([-span, span])) / cell_m).astype(int), 0, ny - 2)
-        if p[2] - reach > h[i_lo:i_hi + 2, j_lo:j_hi + 2].max():
+        w = 1 if walls else 0
+        ti = slice(max(i_lo - w, 0), min(i_hi + 1 + w, nx - 1) + 1)
+        tj = slice(max(j_lo - w, 0), min(j_hi + 1 + w, ny - 1) + 1)
+        if p[2] - reach > h[ti, tj].max():
             out.append(None)
             continue
+        ext = 1 if walls and (np.any(mx[ti, tj] != 0) or np.any(my[ti, tj] != 0)) else 0
         best, c_best = np.inf, p
-        for i in range(i_lo, i_hi + 1):
-            for j in range(j_lo, j_hi + 1):
-                v00, v10, v01, v11 = vert(i, j), vert(i + 1, j), vert(i, j + 1), vert(i + 1, j + 1)
+        for i in range(max(i_lo - ext, 0), min(i_hi + ext, nx - 2) + 1):
+            for j in range(max(j_lo - ext, 0), min(j_hi + ext, ny - 2) + 1):
+                v00, v10, v01, v11 = moved(i, j), moved(i + 1, j), moved(i, j + 1), moved(i + 1, j + 1)
                 for tri in ((v00, v10, v11), (v00, v11, v01)):
                     c = _closest_on_triangle_np(p, *tri)
                     dd = float(np.sum((p - c) ** 2))
@@ -371,6 +510,15 @@ def hfield_probe_contacts_numpy(probe_world: np.ndarray, radius: np.ndarray, hei
             hs = v00[2] + fv * (v01[2] - v00[2]) + fu * (v11[2] - v01[2])
             n = np.cross(v11 - v00, v01 - v00)
         n = n / np.linalg.norm(n)
+        if ext:
+            under = [_height_in_triangle_np(p, *tri, cell_m)
+                     for ci in range(max(i - 1, 0), min(i + 1, nx - 2) + 1)
+                     for cj in range(max(j - 1, 0), min(j + 1, ny - 2) + 1)
+                     for tri in ((moved(ci, cj), moved(ci + 1, cj), moved(ci + 1, cj + 1)),
+                                 (moved(ci, cj), moved(ci + 1, cj + 1), moved(ci, cj + 1)))]
+            under = [t for t in under if t is not None]
+            if under:
+                hs, n = max(under, key=lambda t: t[0])
         d = np.sqrt(best)
         if p[2] < hs:
             n = (c_best - p) / d if d > 1e-6 else n

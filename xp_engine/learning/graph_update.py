@@ -11,7 +11,8 @@ privileged) on static minibatch buffers and replays it for every minibatch:
   from the flat buffers, runs the step, and leaves its 7 logged values in a static output that is summed on the
   device;
 - the first use of each kind warms up with three eager steps on a side stream (real gradient steps on the first
-  minibatches, as the eager update would take), then captures.
+  minibatches, as the eager update would take), then captures; a capture the driver refuses falls back to the
+  eager step for the rest of the run, with a warning (``failed`` holds the error).
 
 Requirements met by ``ROAPPO``: no host read inside the step (learning rate and ROA coefficient are device
 tensors), fused Adam with ``capturable=True``, gradients zeroed in place, normalizer statistics updated in place.
@@ -19,6 +20,8 @@ One GPU only (the multi-GPU collectives stay eager).
 """
 
 from __future__ import annotations
+
+import warnings
 
 import torch
 from tensordict import TensorDict
@@ -37,6 +40,8 @@ class GraphedUpdate:
         self.outputs: dict[bool, torch.Tensor] = {}
         self.flat: dict | None = None
         self.replays = 0
+        self.failed: str | None = None
+        """The capture error, where the driver refused a capture and the update fell back to eager steps."""
 
     def _stage_rollout(self) -> None:
         """Copy the rollout into persistent flat buffers (allocated on the first update)."""
@@ -94,9 +99,19 @@ class GraphedUpdate:
                     sums += self._step(train_hist, set_to_none=False)
                     k += 1
             torch.cuda.current_stream().wait_stream(side)
-            graph = torch.cuda.CUDAGraph()
-            with torch.cuda.graph(graph):
-                self.outputs[train_hist] = self._step(train_hist, set_to_none=False)
+            try:
+                graph = torch.cuda.CUDAGraph()
+                with torch.cuda.graph(graph):
+                    self.outputs[train_hist] = self._step(train_hist, set_to_none=False)
+            except RuntimeError as err:  # a capture the driver refuses: the run goes on with the eager update
+                warnings.warn(f"graph_update: CUDA-graph capture of the minibatch step failed ({err}); "
+                              "the update runs eagerly from here on", RuntimeWarning, stacklevel=2)
+                self.use_graphs = False
+                self.failed = str(err)
+                for _, i in steps[k:]:
+                    self.index.copy_(perm[i * mb:(i + 1) * mb])
+                    sums += self._step(train_hist, set_to_none=True)
+                return sums, len(steps)
             self.graphs[train_hist] = graph
         graph, out = self.graphs[train_hist], self.outputs[train_hist]
         for _, i in steps[k:]:

@@ -55,6 +55,11 @@ class SimCfg:
     cylinders_as_capsules: bool = True
     """Collide the robot file's cylinders (the A1's hip and shoulder) as capsules of the same radius and axis
     length, as the reference does (Isaac Gym ``replace_cylinder_with_capsule``)."""
+    terrain_walls: bool = True
+    """``probes`` path: the terrain as the reference's mesh sees it, with vertical faces where neighbouring cells
+    differ by more than 1.5 cells' height (0.075 m at 5 cm cells; hurdles, steps, gap edges, stone sides), instead
+    of the plain heightfield's one-cell ramps (``kernels.hfield_contacts``, docs/design.md "Walls, not ramps").
+    The ``newton`` and ``mujoco`` paths collide with the heightfield as it is."""
     contact_gap_m: float = 0.005
     """Contact detection gap [m]: pairs closer than this become (inactive) MuJoCo contacts. Newton's default 0.1 m
     multiplies the contact count (a folded A1 leg has ~70 candidate contacts within 10 cm) and the solver cost."""

@@ -19,10 +19,11 @@ class ProbeContacts:
     (detections whose contacts did not all fit the buffer, cumulative); ``world_count`` / ``world_overflow`` [N] int32
     (each world's contacts at the last detection before the per-world cap, and 1 where the cap dropped some).
 
-    ``max_per_world``: contacts one world may write (None: no per-world cap, any share of ``capacity``)."""
+    ``max_per_world``: contacts one world may write (None: no per-world cap, any share of ``capacity``); ``walls``:
+    the reference mesh's vertical faces at jumps (``SimCfg.terrain_walls``), else the plain grid's ramps."""
 
     def __init__(self, model, terrain: TerrainMap, capacity: int, gap_m: float, num_envs: int, device: str,
-                 max_per_world: int | None = None):
+                 max_per_world: int | None = None, walls: bool = True):
         import newton
 
         from xp_engine.sim.shapes import geo_kind_names
@@ -48,6 +49,15 @@ class ProbeContacts:
                        "radius": wp.array(table["radius"], dtype=wp.float32, device=device)}
         self.probes_per_env = len(table["shape"]) // num_envs
         self.heights = upload_heights(terrain.heights_m, device=device)
+        self.walls = bool(walls)
+        self.move_x = self.move_y = None
+        if self.walls:  # the reference mesh's vertical faces (kernels.hfield_contacts.wall_moves)
+            mx, my = HC.wall_moves(terrain.heights_m, terrain.cell_m, terrain.vertical_step_m)
+            self.move_x = wp.array(mx, dtype=wp.int8, device=device)
+            self.move_y = wp.array(my, dtype=wp.int8, device=device)
+        else:  # zero moves: the plain grid
+            self.move_x = wp.zeros(terrain.heights_m.shape, dtype=wp.int8, device=device)
+            self.move_y = wp.zeros(terrain.heights_m.shape, dtype=wp.int8, device=device)
         self.contacts = newton.Contacts(capacity, 0, device=device)
         self.probe_of_contact = wp.full(capacity, -1, dtype=wp.int32, device=device)
         self._overflow = wp.zeros(1, dtype=wp.int32, device=device)
@@ -64,4 +74,5 @@ class ProbeContacts:
                                  self.terrain_shape, self.terrain_margin, self.shape_margin, self.contacts,
                                  self.probe_of_contact, self._overflow, self.device, world_count=self.world_count,
                                  world_overflow=self.world_overflow, bodies_per_world=self.bodies_per_env,
-                                 max_per_world=self.max_per_world)
+                                 max_per_world=self.max_per_world, move_x=self.move_x, move_y=self.move_y,
+                                 walls=self.walls)
