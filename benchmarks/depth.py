@@ -31,6 +31,7 @@ import warp as wp
 import depth_mesh
 from depth_mesh import render_depth_mesh_kernel, terrain_column_mesh
 
+from xp_engine.kernels.height_grid import shared_height_grid
 from xp_engine.raycast import dda, postprocess, render, schedule, shapes
 from xp_engine.raycast.camera import DepthCamera
 from xp_engine.raycast.config import DepthCameraCfg
@@ -220,7 +221,7 @@ def bench_envs(n: int, terrain: TerrainMap, args, device: wp.context.Device, res
         tdev = wp.device_to_torch(device)
         body_t = torch.as_tensor(body_np, device=tdev)
         pitch_t = torch.as_tensor(pitch_np, dtype=torch.float32, device=tdev)
-        heights_t = torch.as_tensor(terrain.heights_m, device=tdev)
+        heights_t = wp.to_torch(shared_height_grid(terrain, device).heights_m)  # the cameras' device copy
         march = {}
 
         def torch_render() -> None:

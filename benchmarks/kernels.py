@@ -28,8 +28,8 @@ import numpy as np
 import torch
 import warp as wp
 
-from xp_engine.kernels.common import upload_heights
 from xp_engine.kernels.edges import compute_edge_mask
+from xp_engine.kernels.height_grid import shared_height_grid
 from xp_engine.kernels.scandots import ScandotGrid, noisy_elevation_map_noise, sample_scandots
 from xp_engine.terrain.config import default_terrain_cfg
 from xp_engine.terrain.generate import generate_terrain
@@ -170,8 +170,8 @@ def main(argv: list[str] | None = None) -> dict:
     t0 = time.perf_counter()
     terrain = generate_terrain(default_terrain_cfg())
     gen_s = time.perf_counter() - t0
-    heights = upload_heights(terrain.heights_m, device=device)
-    heights_t = torch.from_numpy(terrain.heights_m).to(tdev)
+    hgrid = shared_height_grid(terrain, device)
+    heights_t = wp.to_torch(hgrid.heights_m)  # the torch baselines read the same device copy
     grid = ScandotGrid()
     points_t = torch.zeros((grid.num_points, 3), device=tdev)
     points_t[:, :2] = torch.from_numpy(grid.points_b()).to(tdev, torch.float32)
@@ -185,7 +185,7 @@ def main(argv: list[str] | None = None) -> dict:
         pose_t = torch.from_numpy(pose_np).to(tdev)
 
         def warp_clean(pose=pose, out=out):
-            sample_scandots(heights, terrain.origin_xy_m, terrain.cell_m, pose, out, grid=grid)
+            sample_scandots(hgrid, pose, out, grid=grid)
 
         t = time.perf_counter()
         warp_clean()
@@ -218,8 +218,7 @@ def main(argv: list[str] | None = None) -> dict:
         noise = noisy_elevation_map_noise()
 
         def warp_noisy(pose=pose, out=out, noise=noise, counter=counter):
-            sample_scandots(heights, terrain.origin_xy_m, terrain.cell_m, pose, out, grid=grid, noise=noise,
-                            seed=args.seed, counter=counter)
+            sample_scandots(hgrid, pose, out, grid=grid, noise=noise, seed=args.seed, counter=counter)
 
         t = time.perf_counter()
         warp_noisy()
@@ -234,12 +233,12 @@ def main(argv: list[str] | None = None) -> dict:
                       "dropout_fraction": dropped, "counter": int(counter.numpy()[0])},
         })
 
-    mask = wp.zeros(heights.shape, dtype=wp.bool, device=device)
+    mask = wp.zeros(hgrid.heights_m.shape, dtype=wp.bool, device=device)
     mask_t = wp.to_torch(mask)
     edge_reps = max(1, reps // 20) if is_cuda else 1
     for mode in ("x", "xy"):
         def warp_edges(mode=mode):
-            compute_edge_mask(heights, terrain.cell_m, mask, mode=mode)
+            compute_edge_mask(hgrid, mask, mode=mode)
 
         t = time.perf_counter()
         warp_edges()
@@ -251,7 +250,7 @@ def main(argv: list[str] | None = None) -> dict:
         warp_us = time_warp(warp_edges, device, edge_reps, graph=is_cuda)
         torch_us = time_torch(lambda mode=mode: edge_mask_torch(heights_t, terrain.cell_m, mode), tdev, edge_reps)
         emit({
-            "metric": "edge_mask", "mode": mode, "cells": int(heights.size), "warp_us": warp_us, "graph": is_cuda,
+            "metric": "edge_mask", "mode": mode, "cells": int(hgrid.heights_m.size), "warp_us": warp_us, "graph": is_cuda,
             "torch_us": torch_us, "ratio": torch_us / warp_us, "jit_s": jit_s,
             "check": {"ok": equal and 0.0 < frac < 0.5, "equal_to_torch": equal, "edge_fraction": frac},
         })

@@ -8,6 +8,7 @@ import warp as wp
 
 from xp_engine.kernels.common import upload_heights
 from xp_engine.kernels.edges import compute_edge_mask, edge_mask_reference, feet_on_edge, feet_on_edge_reference
+from xp_engine.kernels.height_grid import HeightGrid, make_height_grid, shared_height_grid
 from xp_engine.terrain.config import small_terrain_cfg
 from xp_engine.terrain.generate import generate_terrain
 
@@ -123,9 +124,9 @@ CASES = [
 
 
 def _run(heights: np.ndarray, device: str, cell: float = CELL, **kwargs) -> np.ndarray:
-    h = upload_heights(heights, device=device)
-    out = wp.empty(h.shape, dtype=wp.bool, device=device)
-    compute_edge_mask(h, cell, out, **kwargs)
+    grid = make_height_grid(heights, (0.0, 0.0), cell, device)
+    out = wp.empty(heights.shape, dtype=wp.bool, device=device)
+    compute_edge_mask(grid, out, **kwargs)
     return out.numpy()
 
 
@@ -169,9 +170,9 @@ def test_x_mode_is_the_reference_procedure(seed):
     got = edge_mask_reference(terrain.heights_m, terrain.cell_m, mode="x", vertical_step_m=cfg.vertical_step_m)
     np.testing.assert_array_equal(got, expected)
     assert terrain.vertical_step_m == cfg.vertical_step_m
-    h = upload_heights(terrain.heights_m, device="cpu")
-    out = wp.empty(h.shape, dtype=wp.bool, device="cpu")
-    compute_edge_mask(h, terrain.cell_m, out, vertical_step_m=terrain.vertical_step_m)  # mode "x" is the default
+    grid = shared_height_grid(terrain, "cpu")
+    out = wp.empty(terrain.heights_m.shape, dtype=wp.bool, device="cpu")
+    compute_edge_mask(grid, out, vertical_step_m=terrain.vertical_step_m)  # mode "x" is the default
     np.testing.assert_array_equal(out.numpy(), expected)
 
 
@@ -209,7 +210,7 @@ def test_feet_on_edge_hand_cases(device):
     expected = np.array([[True, True, True, False], [False, False, False, True]])
     np.testing.assert_array_equal(feet_on_edge_reference(mask.numpy(), origin, CELL, feet), expected)
     out = wp.empty((2, 4), dtype=wp.bool, device=device)
-    feet_on_edge(mask, origin, CELL, wp.array(feet, dtype=wp.vec3, device=device), out)
+    feet_on_edge(mask, make_height_grid(h, origin, CELL, device), wp.array(feet, dtype=wp.vec3, device=device), out)
     np.testing.assert_array_equal(out.numpy(), expected)
 
 
@@ -224,17 +225,22 @@ def test_feet_on_edge_matches_reference_on_generated_map(device):
     assert expected.any() and not expected.all()
     out = wp.empty((256, 4), dtype=wp.bool, device=device)
     mask = wp.array(mask_np, dtype=wp.bool, device=device)
-    feet_on_edge(mask, terrain.origin_xy_m, terrain.cell_m, wp.array(feet, dtype=wp.vec3, device=device), out)
+    feet_on_edge(mask, shared_height_grid(terrain, device), wp.array(feet, dtype=wp.vec3, device=device), out)
     np.testing.assert_array_equal(out.numpy(), expected)
 
 
 def test_edge_mask_bad_input(device):
-    good = upload_heights(_step_x(0.2), device=device)
-    out = wp.empty(good.shape, dtype=wp.bool, device=device)
+    good = make_height_grid(_step_x(0.2), (0.0, 0.0), CELL, device)
+    out = wp.empty(good.heights_m.shape, dtype=wp.bool, device=device)
+    with pytest.raises(ValueError, match="HeightGrid"):
+        compute_edge_mask(good.heights_m, out)
+    empty = HeightGrid()  # no heights array
     with pytest.raises(ValueError, match="heights_m"):
-        compute_edge_mask(wp.zeros(8, dtype=wp.float32, device=device), CELL, out)
+        compute_edge_mask(empty, out)
     with pytest.raises(ValueError, match="heights_m"):
         upload_heights(np.zeros(8, dtype=np.float32), device=device)
+    with pytest.raises(ValueError, match="heights_m"):
+        make_height_grid(np.zeros(8, dtype=np.float32), (0.0, 0.0), CELL, device)
     nan = _step_x(0.2)
     nan[2, 1] = np.nan
     with pytest.raises(ValueError, match="heights_m"):
@@ -243,15 +249,19 @@ def test_edge_mask_bad_input(device):
         edge_mask_reference(nan, CELL)
     for cell in (0.0, -0.05):
         with pytest.raises(ValueError, match="cell_m"):
-            compute_edge_mask(good, cell, out)
+            make_height_grid(_step_x(0.2), (0.0, 0.0), cell, device)
         with pytest.raises(ValueError, match="cell_m"):
             edge_mask_reference(_step_x(0.2), cell)
     with pytest.raises(ValueError, match="mode"):
-        compute_edge_mask(good, CELL, out, mode="z")
+        compute_edge_mask(good, out, mode="z")
     with pytest.raises(ValueError, match="out_mask"):
-        compute_edge_mask(good, CELL, wp.empty((8, 4), dtype=wp.bool, device=device))
+        compute_edge_mask(good, wp.empty((8, 4), dtype=wp.bool, device=device))
     with pytest.raises(ValueError, match="radius_m"):
-        compute_edge_mask(good, CELL, out, radius_m=-1.0)
+        compute_edge_mask(good, out, radius_m=-1.0)
     for vs in (-0.005, float("nan")):
         with pytest.raises(ValueError, match="vertical_step_m"):
-            compute_edge_mask(good, CELL, out, vertical_step_m=vs)
+            compute_edge_mask(good, out, vertical_step_m=vs)
+    feet = wp.zeros((1, 4), dtype=wp.vec3, device=device)
+    with pytest.raises(ValueError, match="edge_mask"):
+        feet_on_edge(wp.zeros((8, 4), dtype=wp.bool, device=device), good, feet, wp.zeros((1, 4), dtype=wp.bool,
+                     device=device))

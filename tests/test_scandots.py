@@ -8,6 +8,7 @@ import pytest
 import warp as wp
 
 from xp_engine.kernels.common import upload_heights
+from xp_engine.kernels.height_grid import make_height_grid
 from xp_engine.kernels.scandots import ScandotGrid, ScandotNoise, sample_scandots, sample_scandots_reference
 from xp_engine.terrain.config import small_terrain_cfg
 from xp_engine.terrain.generate import generate_terrain
@@ -34,8 +35,8 @@ def _scan(heights, poses, device, origin=ORIGIN, cell=CELL, **kwargs) -> np.ndar
     poses = np.atleast_2d(np.asarray(poses, dtype=np.float32))
     grid = kwargs.get("grid") or ScandotGrid()
     out = wp.empty((poses.shape[0], grid.num_points), dtype=wp.float32, device=device)
-    sample_scandots(upload_heights(heights, device=device), origin, cell,
-                    wp.array(poses, dtype=wp.transform, device=device), out, **kwargs)
+    sample_scandots(make_height_grid(heights, origin, cell, device), wp.array(poses, dtype=wp.transform, device=device),
+                    out, **kwargs)
     return out.numpy()
 
 
@@ -168,7 +169,7 @@ def test_strided_pose_view(device):
     buf = wp.array(coords.ravel(), dtype=wp.float32, device=device)
     view = wp.array(ptr=buf.ptr, shape=(16,), strides=(19 * 4,), dtype=wp.transform, device=device)
     out = wp.empty((16, P), dtype=wp.float32, device=device)
-    sample_scandots(upload_heights(terrain.heights_m, device=device), terrain.origin_xy_m, terrain.cell_m, view, out)
+    sample_scandots(make_height_grid(terrain.heights_m, terrain.origin_xy_m, terrain.cell_m, device), view, out)
     contiguous = _scan(terrain.heights_m, poses, device, origin=terrain.origin_xy_m, cell=terrain.cell_m)
     np.testing.assert_array_equal(out.numpy(), contiguous)
 
@@ -177,11 +178,11 @@ def test_output_is_a_zero_copy_torch_view(device):
     torch = pytest.importorskip("torch")
     if device.startswith("cuda") and not torch.cuda.is_available():
         pytest.skip("torch has no CUDA")
-    h = upload_heights(np.zeros((80, 80), dtype=np.float32), device=device)
+    h = make_height_grid(np.zeros((80, 80), dtype=np.float32), ORIGIN, CELL, device)
     out = wp.zeros((2, P), dtype=wp.float32, device=device)
     view = wp.to_torch(out)
     pose = wp.array(np.stack([_pose(2, 2, 0.5), _pose(2, 2, 0.9)]), dtype=wp.transform, device=device)
-    sample_scandots(h, ORIGIN, CELL, pose, out)
+    sample_scandots(h, pose, out)
     wp.synchronize_device(device)
     assert view.data_ptr() == out.ptr
     torch.testing.assert_close(view.cpu(), torch.tensor([[0.2] * P, [0.6] * P]), atol=1e-6, rtol=0)
@@ -271,14 +272,14 @@ def test_noise_stream_is_seeded_and_advanced_by_the_counter(device):
 def test_graph_capture_replays_fresh_noise(device):
     if not device.startswith("cuda"):
         pytest.skip("CUDA graphs need a GPU")
-    heights = upload_heights(np.zeros((80, 80), dtype=np.float32), device=device)
+    heights = make_height_grid(np.zeros((80, 80), dtype=np.float32), ORIGIN, CELL, device)
     poses = wp.array(np.stack([_pose(2, 2, Z_CLEAN)] * 64), dtype=wp.transform, device=device)
     out = wp.zeros((64, P), dtype=wp.float32, device=device)
     counter = wp.zeros(1, dtype=wp.int32, device=device)
     noise = ScandotNoise(height_std_m=0.02)
-    sample_scandots(heights, ORIGIN, CELL, poses, out, noise=noise, counter=counter)  # warm-up (module load)
+    sample_scandots(heights, poses, out, noise=noise, counter=counter)  # warm-up (module load)
     with wp.ScopedCapture(device=device) as capture:
-        sample_scandots(heights, ORIGIN, CELL, poses, out, noise=noise, counter=counter)
+        sample_scandots(heights, poses, out, noise=noise, counter=counter)
     wp.capture_launch(capture.graph)
     first = out.numpy().copy()
     wp.capture_launch(capture.graph)
@@ -290,14 +291,16 @@ def test_graph_capture_replays_fresh_noise(device):
 
 
 def test_bad_input(device):
-    h = upload_heights(np.zeros((80, 80), dtype=np.float32), device=device)
+    h = make_height_grid(np.zeros((80, 80), dtype=np.float32), ORIGIN, CELL, device)
     pose = wp.array(_pose(2, 2, 0.5)[None], dtype=wp.transform, device=device)
     out = wp.empty((1, P), dtype=wp.float32, device=device)
     for kwargs, field in [({"x_count": 0}, "x_count"), ({"y_count": 0}, "y_count"), ({"x_step_m": 0.0}, "x_step_m")]:
         with pytest.raises(ValueError, match=field):
             ScandotGrid(**kwargs)
+    with pytest.raises(ValueError, match="HeightGrid"):
+        sample_scandots(h.heights_m, pose, out)
     with pytest.raises(ValueError, match="heights_m"):
-        sample_scandots(wp.zeros(80, dtype=wp.float32, device=device), ORIGIN, CELL, pose, out)
+        make_height_grid(np.zeros(80, dtype=np.float32), ORIGIN, CELL, device)
     with pytest.raises(ValueError, match="heights_m"):
         sample_scandots_reference(np.zeros((2, 3, 4)), ORIGIN, CELL, _pose(2, 2, 0.5)[None])
     nan = np.zeros((80, 80), dtype=np.float32)
@@ -308,13 +311,13 @@ def test_bad_input(device):
         sample_scandots_reference(nan, ORIGIN, CELL, _pose(2, 2, 0.5)[None])
     for cell in (0.0, -1.0):
         with pytest.raises(ValueError, match="cell_m"):
-            sample_scandots(h, ORIGIN, cell, pose, out)
+            make_height_grid(np.zeros((80, 80), dtype=np.float32), ORIGIN, cell, device)
     with pytest.raises(ValueError, match="out_scan"):
-        sample_scandots(h, ORIGIN, CELL, pose, wp.empty((1, 100), dtype=wp.float32, device=device))
+        sample_scandots(h, pose, wp.empty((1, 100), dtype=wp.float32, device=device))
     with pytest.raises(ValueError, match="interp"):
-        sample_scandots(h, ORIGIN, CELL, pose, out, interp="cubic")
+        sample_scandots(h, pose, out, interp="cubic")
     with pytest.raises(ValueError, match="counter"):
-        sample_scandots(h, ORIGIN, CELL, pose, out, noise=ScandotNoise(height_std_m=0.1))
+        sample_scandots(h, pose, out, noise=ScandotNoise(height_std_m=0.1))
     with pytest.raises(ValueError, match="dropout_prob"):
         ScandotNoise(dropout_prob=1.5)
     with pytest.raises(ValueError, match="height_std_m"):
@@ -329,7 +332,7 @@ def _held(heights, poses, device, origin=ORIGIN, cell=CELL, **kwargs) -> wp.arra
 
     poses = np.atleast_2d(np.asarray(poses, dtype=np.float32))
     out = wp.empty((poses.shape[0], P), dtype=wp.float32, device=device)
-    sample_scandot_heights(upload_heights(heights, device=device), origin, cell,
+    sample_scandot_heights(make_height_grid(heights, origin, cell, device),
                            wp.array(poses, dtype=wp.transform, device=device), out, **kwargs)
     return out
 

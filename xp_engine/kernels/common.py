@@ -50,5 +50,6 @@ def check_array(arr, name: str, dtype, shape: tuple[int, ...], device) -> None:
 
 
 def upload_heights(heights_m, device=None) -> wp.array:
-    """Validate a numpy height grid [m] and copy it once to ``device``: float32 wp.array2d [nx, ny]."""
+    """Validate a numpy height grid [m] and copy it to ``device``: float32 wp.array2d [nx, ny]. A new copy per call;
+    the kernels of ``edges``, ``scandots`` and the raycaster take a ``height_grid.HeightGrid`` instead."""
     return wp.array(check_heights_numpy(heights_m), dtype=wp.float32, device=device)

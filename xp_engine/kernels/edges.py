@@ -28,7 +28,8 @@ import math
 import numpy as np
 import warp as wp
 
-from xp_engine.kernels.common import check_array, check_cell, check_heights_numpy, check_heights_warp
+from xp_engine.kernels.common import check_array, check_cell, check_heights_numpy
+from xp_engine.kernels.height_grid import HeightGrid, check_height_grid
 
 EDGE_MODES = ("x", "xy")
 REFERENCE_MAX_SLOPE = 1.5
@@ -133,7 +134,7 @@ def _make_edge_mask_kernel(mode: str, trenches: bool):
 
     @wp.kernel(module="unique", enable_backward=False)
     def edge_mask_kernel(
-        h: wp.array2d(dtype=wp.float32),
+        grid: HeightGrid,
         thr: wp.float64,
         thr_diag: wp.float64,
         vs: wp.float64,
@@ -143,6 +144,7 @@ def _make_edge_mask_kernel(mode: str, trenches: bool):
         out: wp.array2d(dtype=wp.bool),
     ):
         i, j = wp.tid()
+        h = grid.heights_m
         hit = bool(False)  # noqa: UP018 (a Warp dynamic variable, assigned in the loop)
         for di in range(-rx, rx + 1):
             for dj in range(-ry, ry + 1):
@@ -159,9 +161,7 @@ def _make_edge_mask_kernel(mode: str, trenches: bool):
 @wp.kernel(enable_backward=False)
 def _feet_on_edge_kernel(
     mask: wp.array2d(dtype=wp.bool),
-    origin_x: wp.float64,
-    origin_y: wp.float64,
-    cell: wp.float64,
+    grid: HeightGrid,
     foot_pos_w: wp.array2d(dtype=wp.vec3),
     out: wp.array2d(dtype=wp.bool),
 ):
@@ -170,14 +170,13 @@ def _feet_on_edge_kernel(
     # Nearest cell (the reference's round((xy + border) / cell)), clamped to the grid; float64 so the cell choice
     # matches the numpy reference away from exact half-cell ties.
     half = wp.float64(0.5)
-    i = wp.clamp(int(wp.floor((wp.float64(p[0]) - origin_x) / cell + half)), 0, mask.shape[0] - 1)
-    j = wp.clamp(int(wp.floor((wp.float64(p[1]) - origin_y) / cell + half)), 0, mask.shape[1] - 1)
+    i = wp.clamp(int(wp.floor((wp.float64(p[0]) - grid.origin_x_m) / grid.cell_m + half)), 0, mask.shape[0] - 1)
+    j = wp.clamp(int(wp.floor((wp.float64(p[1]) - grid.origin_y_m) / grid.cell_m + half)), 0, mask.shape[1] - 1)
     out[e, f] = mask[i, j]
 
 
 def compute_edge_mask(
-    heights_m: wp.array,
-    cell_m: float,
+    height_grid: HeightGrid,
     out_mask: wp.array,
     *,
     mode: str = "x",
@@ -189,9 +188,8 @@ def compute_edge_mask(
     """Write the edge mask of a height grid into ``out_mask``.
 
     Args:
-        heights_m: wp.array2d float32 [nx, ny], ground height [m] (axis 0 = x).
-        cell_m: Cell size [m].
-        out_mask: Caller-owned wp.array2d bool [nx, ny] on the same device.
+        height_grid: ``HeightGrid`` of ground heights [m], [nx, ny] (``kernels.height_grid.shared_height_grid``).
+        out_mask: Caller-owned wp.array2d bool [nx, ny] on the grid's device.
         mode: ``"x"`` (reference) or ``"xy"``.
         threshold_m: Jump threshold [m]; None = 1.5 * cell_m (reference).
         radius_m: Dilation radius [m] (reference 0.05).
@@ -199,8 +197,9 @@ def compute_edge_mask(
             are compared in whole units of it; 0 compares metres.
         trenches: x mode: also mark one-cell trenches (the reference does not).
     """
-    check_heights_warp(heights_m)
-    cell = check_cell(cell_m)
+    check_height_grid(height_grid)
+    heights_m = height_grid.heights_m
+    cell = float(height_grid.cell_m)
     mode = _check_mode(mode)
     vs = _check_vertical_step(vertical_step_m)
     thr, thr_diag = _thresholds(threshold_m, cell, vs)
@@ -209,7 +208,7 @@ def compute_edge_mask(
     wp.launch(
         _make_edge_mask_kernel(mode, bool(trenches)),
         dim=heights_m.shape,
-        inputs=[heights_m, thr, thr_diag, vs, rx, ry, r2],
+        inputs=[height_grid, thr, thr_diag, vs, rx, ry, r2],
         outputs=[out_mask],
         device=heights_m.device,
     )
@@ -217,8 +216,7 @@ def compute_edge_mask(
 
 def feet_on_edge(
     edge_mask: wp.array,
-    origin_xy_m: tuple[float, float],
-    cell_m: float,
+    height_grid: HeightGrid,
     foot_pos_w: wp.array,
     out_on_edge: wp.array,
 ) -> None:
@@ -226,14 +224,18 @@ def feet_on_edge(
 
     Args:
         edge_mask: wp.array2d bool [nx, ny] from ``compute_edge_mask``.
-        origin_xy_m: World xy [m] of cell (0, 0).
-        cell_m: Cell size [m].
+        height_grid: The ``HeightGrid`` the mask was computed on (its origin [m] and cell size [m] place the feet).
         foot_pos_w: wp.array2d vec3 [num_envs, num_feet], world foot positions [m] (z is ignored).
         out_on_edge: Caller-owned wp.array2d bool [num_envs, num_feet]. Feet off the map use the nearest border cell.
     """
     if not isinstance(edge_mask, wp.array) or edge_mask.ndim != 2 or edge_mask.dtype != wp.bool:
         raise ValueError("edge_mask must be a 2-D wp.array of bool [nx, ny]")
-    cell = check_cell(cell_m)
+    check_height_grid(height_grid)
+    if tuple(edge_mask.shape) != (height_grid.nx, height_grid.ny):
+        raise ValueError(f"edge_mask has shape {tuple(edge_mask.shape)}, but the height grid is "
+                         f"({height_grid.nx}, {height_grid.ny})")
+    if height_grid.heights_m.device != edge_mask.device:
+        raise ValueError(f"height_grid is on {height_grid.heights_m.device}, edge_mask on {edge_mask.device}")
     if not isinstance(foot_pos_w, wp.array) or foot_pos_w.ndim != 2 or foot_pos_w.dtype != wp.vec3:
         raise ValueError("foot_pos_w must be a 2-D wp.array of vec3 [num_envs, num_feet]")
     check_array(foot_pos_w, "foot_pos_w", wp.vec3, foot_pos_w.shape, edge_mask.device)
@@ -241,7 +243,7 @@ def feet_on_edge(
     wp.launch(
         _feet_on_edge_kernel,
         dim=foot_pos_w.shape,
-        inputs=[edge_mask, float(origin_xy_m[0]), float(origin_xy_m[1]), cell, foot_pos_w],
+        inputs=[edge_mask, height_grid, foot_pos_w],
         outputs=[out_on_edge],
         device=edge_mask.device,
     )

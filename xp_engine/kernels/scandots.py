@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from xp_engine.kernels.common import check_array, check_cell, check_heights_numpy, check_heights_warp
+from xp_engine.kernels.common import check_array, check_cell, check_heights_numpy
+from xp_engine.kernels.height_grid import HeightGrid, check_height_grid
 
 INTERP_MODES = ("min3", "bilinear")
 REFERENCE_HEIGHT_OFFSET_M = 0.3
@@ -179,10 +180,7 @@ def _make_scandot_kernel(bilinear: bool, noisy: bool, heights_only: bool = False
 
     @wp.kernel(module="unique", enable_backward=False)
     def scandot_kernel(
-        h: wp.array2d(dtype=wp.float32),
-        origin_x: wp.float64,
-        origin_y: wp.float64,
-        cell: wp.float64,
+        terrain: HeightGrid,
         base_pose_w: wp.array(dtype=wp.transform),
         x_min: wp.float64,
         x_step: wp.float64,
@@ -226,7 +224,8 @@ def _make_scandot_kernel(bilinear: bool, noisy: bool, heights_only: bool = False
             noise_h = noise_h + env_offset_std * wp.randn(env_rng)
         x_w = wp.float64(pos[0]) + cs[0] * px - cs[1] * py
         y_w = wp.float64(pos[1]) + cs[1] * px + cs[0] * py
-        hm = height_at(h, (x_w - origin_x) / cell, (y_w - origin_y) / cell)
+        hm = height_at(terrain.heights_m, (x_w - terrain.origin_x_m) / terrain.cell_m,
+                       (y_w - terrain.origin_y_m) / terrain.cell_m)
         if wp.static(heights_only):  # the held terrain height (NaN marks a dropped point)
             held = hm + noise_h
             if dropped:
@@ -265,9 +264,7 @@ def _values_from_heights_kernel(
 
 
 def sample_scandots(
-    heights_m: wp.array,
-    origin_xy_m: tuple[float, float],
-    cell_m: float,
+    height_grid: HeightGrid,
     base_pose_w: wp.array,
     out_scan: wp.array,
     *,
@@ -285,9 +282,8 @@ def sample_scandots(
     No allocation and no host read-back, so it can be captured in a CUDA graph.
 
     Args:
-        heights_m: wp.array2d float32 [nx, ny], ground heights [m] (see ``kernels.common.upload_heights``).
-        origin_xy_m: World xy [m] of cell (0, 0).
-        cell_m: Cell size [m].
+        height_grid: ``HeightGrid`` of ground heights [m], [nx, ny], with its origin and cell size
+            (``kernels.height_grid.shared_height_grid``).
         base_pose_w: wp.array of wp.transform [N]: base position [m] and quaternion (x, y, z, w), world frame.
         out_scan: Caller-owned wp.array2d float32 [N, P] (e.g. shared zero-copy with a torch tensor).
         grid: Sampling grid (default: the reference 12 x 11).
@@ -300,14 +296,12 @@ def sample_scandots(
         height_offset_m: Subtracted from base_z - h (reference 0.3).
         clip_m: Output clip [m] (reference 1.0).
     """
-    _launch_sampling(heights_m, origin_xy_m, cell_m, base_pose_w, out_scan, grid, interp, noise, seed, counter, epoch,
-                     height_offset_m, clip_m, heights_only=False)
+    _launch_sampling(height_grid, base_pose_w, out_scan, grid, interp, noise, seed, counter, epoch, height_offset_m,
+                     clip_m, heights_only=False)
 
 
 def sample_scandot_heights(
-    heights_m: wp.array,
-    origin_xy_m: tuple[float, float],
-    cell_m: float,
+    height_grid: HeightGrid,
     base_pose_w: wp.array,
     out_heights: wp.array,
     *,
@@ -321,8 +315,8 @@ def sample_scandot_heights(
     """Sample the terrain height under every scandot into ``out_heights`` [N, P] float32 [m] (the reference's
     ``measured_heights``, refreshed at 10 Hz): noise included, NaN for a dropped point. Arguments as
     ``sample_scandots``; turn the held heights into values with ``scandots_from_heights``."""
-    _launch_sampling(heights_m, origin_xy_m, cell_m, base_pose_w, out_heights, grid, interp, noise, seed, counter,
-                     epoch, REFERENCE_HEIGHT_OFFSET_M, REFERENCE_CLIP_M, heights_only=True)
+    _launch_sampling(height_grid, base_pose_w, out_heights, grid, interp, noise, seed, counter, epoch,
+                     REFERENCE_HEIGHT_OFFSET_M, REFERENCE_CLIP_M, heights_only=True)
 
 
 def scandots_from_heights(
@@ -351,13 +345,12 @@ def scandots_from_heights(
               outputs=[out_scan], device=device)
 
 
-def _launch_sampling(heights_m, origin_xy_m, cell_m, base_pose_w, out, grid, interp, noise, seed, counter, epoch,
-                     height_offset_m, clip_m, *, heights_only: bool) -> None:
+def _launch_sampling(height_grid, base_pose_w, out, grid, interp, noise, seed, counter, epoch, height_offset_m,
+                     clip_m, *, heights_only: bool) -> None:
     grid = ScandotGrid() if grid is None else grid
-    check_heights_warp(heights_m)
-    cell = check_cell(cell_m)
+    check_height_grid(height_grid)
     interp = _check_interp(interp)
-    device = heights_m.device
+    device = height_grid.heights_m.device
     if not isinstance(base_pose_w, wp.array) or base_pose_w.ndim != 1:
         raise ValueError("base_pose_w must be a 1-D wp.array of wp.transform [num_envs]")
     num_envs = base_pose_w.shape[0]
@@ -377,7 +370,7 @@ def _launch_sampling(heights_m, origin_xy_m, cell_m, base_pose_w, out, grid, int
         _make_scandot_kernel(interp == "bilinear", noisy, heights_only),
         dim=(num_envs, grid.num_points),
         inputs=[
-            heights_m, float(origin_xy_m[0]), float(origin_xy_m[1]), cell, base_pose_w,
+            height_grid, base_pose_w,
             float(grid.x_min_m), float(grid.x_step_m), float(grid.y_min_m), float(grid.y_step_m), grid.y_count,
             float(height_offset_m), float(clip_m),
             n.height_std_m, n.env_offset_std_m, n.xy_std_m, n.dropout_prob, n.dropout_fill,

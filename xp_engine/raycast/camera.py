@@ -32,6 +32,7 @@ import numpy as np
 import torch
 import warp as wp
 
+from xp_engine.kernels.height_grid import HeightGrid, shared_height_grid
 from xp_engine.raycast import dda, postprocess, render, schedule, shapes
 from xp_engine.raycast.config import DepthCameraCfg, RobotShapes
 from xp_engine.terrain.map import TerrainMap
@@ -72,7 +73,8 @@ class DepthCamera:
         block_cells: int = BLOCK_CELLS,
         two_level_dda: bool = True,
     ) -> None:
-        """Allocate every buffer and upload the terrain once.
+        """Allocate every buffer; the terrain heights are the process's shared device copy of the map
+        (``kernels.height_grid.shared_height_grid``), only the block maxima are the camera's own.
 
         Args:
             cfg: Camera model, timing and artifacts.
@@ -106,12 +108,11 @@ class DepthCamera:
         h, w = cfg.height, cfg.width
         out_h, out_w = cfg.out_size
 
-        heights = np.ascontiguousarray(terrain_map.heights_m, dtype=np.float32)
-        self._heights = wp.array(heights, dtype=float, device=dev)
-        self._origin_xy_m = (float(terrain_map.origin_xy_m[0]), float(terrain_map.origin_xy_m[1]))
-        self._inv_cell = 1.0 / float(terrain_map.cell_m)
+        self.height_grid: HeightGrid = shared_height_grid(terrain_map, dev)
+        """The terrain on the device: the process's one ``HeightGrid`` of ``terrain_map`` (shared with the env)."""
         self._block_cells = int(block_cells)
         self._two_level = int(bool(two_level_dda))
+        heights = np.asarray(terrain_map.heights_m, dtype=np.float32)
         self._block_top_m = wp.array(dda.block_max_heights(heights, self._block_cells), dtype=float, device=dev)
         self._env_top_m = wp.zeros(n, dtype=float, device=dev)
         # Farthest xy reach of any ray: z-depth far times the longest pixel direction (a corner pixel), plus margin.
@@ -181,12 +182,11 @@ class DepthCamera:
         cfg, dev = self.cfg, self.device
         n, h, w = self._depth_m.shape
         mount = wp.vec3(*cfg.mount_pos_b)
-        origin_x, origin_y = self._origin_xy_m
         wp.launch(
             dda.env_top_kernel, dim=n,
             inputs=[
-                body_q, self.bodies_per_env, mount, self._reach_m, self._block_top_m, self._block_cells, origin_x,
-                origin_y, self._inv_cell,
+                body_q, self.bodies_per_env, mount, self._reach_m, self._block_top_m, self._block_cells,
+                self.height_grid,
             ],
             outputs=[self._env_top_m], device=dev,
         )
@@ -200,7 +200,7 @@ class DepthCamera:
             render.render_depth_kernel, dim=(n, h, w),
             inputs=[
                 body_q, self.bodies_per_env, self._pitch_rad, env_mask, mount, cfg.focal_px, cfg.near_m, cfg.far_m,
-                self._heights, origin_x, origin_y, self._inv_cell, self._block_top_m, self._block_cells,
+                self.height_grid, self._block_top_m, self._block_cells,
                 self._two_level, self._env_top_m, self._shape_count, self._shape_kind, self._shape_size,
                 self._shape_bound, self._shape_q_w, self._shape_ok,
             ],

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from xp_engine.kernels.height_grid import HeightGrid
 from xp_engine.raycast.rays import BIG, DIR_EPS
 
 
@@ -58,11 +59,11 @@ def clip_below_top(oz: float, dz: float, top_m: float, t0: float, t1: float):
 
 
 @wp.func
-def ray_terrain_columns(
+def _ray_columns(
     heights_m: wp.array2d(dtype=float), origin_x_m: float, origin_y_m: float, inv_cell: float, top_m: float,
     o: wp.vec3, d: wp.vec3, t_min: float, t_max: float,
 ) -> float:
-    """First ``t`` in [t_min, t_max] where ``o + t d`` enters a terrain column, or -1 on a miss."""
+    """``ray_terrain_columns`` on the grid's fields in float32 (``inv_cell`` = cells per metre)."""
     nx = heights_m.shape[0]
     ny = heights_m.shape[1]
     # Grid coordinates: cell i spans gx in [i, i + 1) (the +0.5 turns sample points into cell centres).
@@ -119,13 +120,27 @@ def ray_terrain_columns(
 
 
 @wp.func
+def ray_terrain_columns(grid: HeightGrid, top_m: float, o: wp.vec3, d: wp.vec3, t_min: float, t_max: float) -> float:
+    """First ``t`` in [t_min, t_max] where ``o + t d`` enters a terrain column of ``grid``, or -1 on a miss.
+    Nothing above ``top_m`` [m] is searched."""
+    return _ray_columns(
+        grid.heights_m, float(grid.origin_x_m), float(grid.origin_y_m), float(grid.cells_per_m), top_m, o, d, t_min,
+        t_max,
+    )
+
+
+@wp.func
 def ray_terrain_blocks(
-    heights_m: wp.array2d(dtype=float), block_top_m: wp.array2d(dtype=float), block_cells: int, origin_x_m: float,
-    origin_y_m: float, inv_cell: float, top_m: float, o: wp.vec3, d: wp.vec3, t_min: float, t_max: float,
+    grid: HeightGrid, block_top_m: wp.array2d(dtype=float), block_cells: int, top_m: float, o: wp.vec3, d: wp.vec3,
+    t_min: float, t_max: float,
 ) -> float:
     """Same result as ``ray_terrain_columns``, by a two-level DDA: blocks of ``block_cells`` x ``block_cells`` cells
     whose maxima ``block_top_m`` stay below the ray over the block are skipped whole; the others run the cell DDA
     on the ray's t-interval inside the block."""
+    heights_m = grid.heights_m
+    origin_x_m = float(grid.origin_x_m)
+    origin_y_m = float(grid.origin_y_m)
+    inv_cell = float(grid.cells_per_m)
     bx = block_top_m.shape[0]
     by = block_top_m.shape[1]
     inv_block = inv_cell / float(block_cells)
@@ -146,9 +161,7 @@ def ray_terrain_blocks(
         t_exit = wp.min(wp.min(t_next_x, t_next_y), t1)
         block_top = block_top_m[i, j]
         if oz + wp.min(t_enter * dz, t_exit * dz) <= block_top:
-            t = ray_terrain_columns(
-                heights_m, origin_x_m, origin_y_m, inv_cell, block_top, o, d, t_enter, t_exit
-            )
+            t = _ray_columns(heights_m, origin_x_m, origin_y_m, inv_cell, block_top, o, d, t_enter, t_exit)
             if t >= 0.0:
                 return t
         if t_exit >= t1:
@@ -209,9 +222,7 @@ def env_top_kernel(
     reach_m: float,
     block_top_m: wp.array2d(dtype=float),
     block_cells: int,
-    origin_x_m: float,
-    origin_y_m: float,
-    inv_cell: float,
+    grid: HeightGrid,
     env_top_m: wp.array(dtype=float),
 ):
     """Highest terrain [m] within ``reach_m`` (in x and y) of each env's camera, from block maxima, dim (N).
@@ -226,7 +237,9 @@ def env_top_kernel(
     if not wp.isfinite(cam):
         env_top_m[e] = wp.nan
         return
-    scale = inv_cell / float(block_cells)
+    origin_x_m = float(grid.origin_x_m)
+    origin_y_m = float(grid.origin_y_m)
+    scale = float(grid.cells_per_m) / float(block_cells)
     i0 = wp.clamp(int(wp.floor((cam[0] - reach_m - origin_x_m) * scale + 0.5 / float(block_cells))), 0, bx - 1)
     i1 = wp.clamp(int(wp.floor((cam[0] + reach_m - origin_x_m) * scale + 0.5 / float(block_cells))), 0, bx - 1)
     j0 = wp.clamp(int(wp.floor((cam[1] - reach_m - origin_y_m) * scale + 0.5 / float(block_cells))), 0, by - 1)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from xp_engine.kernels.height_grid import HeightGrid
 from xp_engine.raycast.dda import ray_terrain_blocks, ray_terrain_columns, ray_terrain_columns_reference
 from xp_engine.raycast.rays import camera_ray, camera_rays_reference, quat_to_matrix
 from xp_engine.raycast.shapes import ray_shape_exact_reference, ray_shape_local
@@ -26,10 +27,7 @@ def render_depth_kernel(
     focal_px: float,
     near_m: float,
     far_m: float,
-    heights_m: wp.array2d(dtype=float),
-    origin_x_m: float,
-    origin_y_m: float,
-    inv_cell: float,
+    grid: HeightGrid,
     block_top_m: wp.array2d(dtype=float),
     block_cells: int,
     two_level: int,
@@ -64,11 +62,9 @@ def render_depth_kernel(
     t_hit = far_m
     t = float(-1.0)
     if two_level != 0:
-        t = ray_terrain_blocks(
-            heights_m, block_top_m, block_cells, origin_x_m, origin_y_m, inv_cell, env_top_m[e], o, d, near_m, far_m
-        )
+        t = ray_terrain_blocks(grid, block_top_m, block_cells, env_top_m[e], o, d, near_m, far_m)
     else:
-        t = ray_terrain_columns(heights_m, origin_x_m, origin_y_m, inv_cell, env_top_m[e], o, d, near_m, far_m)
+        t = ray_terrain_columns(grid, env_top_m[e], o, d, near_m, far_m)
     if t >= 0.0:
         t_hit = t
     dd = wp.dot(d, d)

@@ -36,8 +36,8 @@ except ImportError:  # pragma: no cover
     VecEnv = object
 
 from xp_engine.kernels import base_state as BS
-from xp_engine.kernels.common import upload_heights
 from xp_engine.kernels.edges import compute_edge_mask, feet_on_edge
+from xp_engine.kernels.height_grid import shared_height_grid
 from xp_engine.kernels.scandots import (
     ScandotGrid,
     noisy_elevation_map_noise,
@@ -100,12 +100,15 @@ class ParkourEnv(VecEnv):
         self.type_table = torch.as_tensor(tm.type_ids, device=dev, dtype=torch.long)
         self.num_levels = tm.num_rows
 
-        # Warp kernels' buffers: heights, edge mask (once), scandots and feet-on-edge (every step).
+        # Warp kernels' buffers: heights (the process's shared grid), edge mask (once), scandots and feet-on-edge
+        # (every step).
         wdev = self.sim.device
-        self._heights = upload_heights(tm.heights_m, device=wdev)
+        self.height_grid = shared_height_grid(tm, wdev)
+        """The terrain on the device (``kernels/height_grid.py``): one copy per map and process, shared with the
+        depth camera."""
         self._edge_mask = wp.zeros(tm.heights_m.shape, dtype=wp.bool, device=wdev)
-        compute_edge_mask(self._heights, tm.cell_m, self._edge_mask, mode=cfg.edge_mode,
-                          vertical_step_m=tm.vertical_step_m, trenches=cfg.edge_trenches)
+        compute_edge_mask(self.height_grid, self._edge_mask, mode=cfg.edge_mode, vertical_step_m=tm.vertical_step_m,
+                          trenches=cfg.edge_trenches)
         self._on_edge = wp.zeros((n, 4), dtype=wp.bool, device=wdev)
         self.feet_on_edge = wp.to_torch(self._on_edge)
         self.scan_grid = ScandotGrid()
@@ -342,7 +345,7 @@ class ParkourEnv(VecEnv):
 
         st = self._state()
         self.contact_filt.copy_(update_foot_contacts(sim.foot_force_w, self.last_contact, tc.contact_threshold_n))
-        feet_on_edge(self._edge_mask, self.terrain.origin_xy_m, self.terrain.cell_m, sim.foot_pos_wp, self._on_edge)
+        feet_on_edge(self._edge_mask, self.height_grid, sim.foot_pos_wp, self._on_edge)
         gs = G.update_goals(self.goals_w, self.cur_goal_idx, self.reach_goal_timer, sim.root_pos_w,
                             reach_radius_m=tc.goal_reach_radius_m, reach_delay_steps=tc.goal_reach_delay_steps)
         self._goal_step = gs
@@ -478,9 +481,8 @@ class ParkourEnv(VecEnv):
         if refresh or force_refresh:
             self.delta_yaw.copy_(dy)
             self.delta_next_yaw.copy_(dny)
-            sample_scandot_heights(self._heights, self.terrain.origin_xy_m, self.terrain.cell_m, self._root_pose,
-                                   self._scan_heights, grid=self.scan_grid, noise=self._scan_noise, seed=self.cfg.seed,
-                                   counter=self._scan_counter)
+            sample_scandot_heights(self.height_grid, self._root_pose, self._scan_heights, grid=self.scan_grid,
+                                   noise=self._scan_noise, seed=self.cfg.seed, counter=self._scan_counter)
         else:  # envs reset this step still get their heading at once
             self.delta_yaw.copy_(torch.where(fresh, dy, self.delta_yaw))
             self.delta_next_yaw.copy_(torch.where(fresh, dny, self.delta_next_yaw))

@@ -21,12 +21,12 @@ def edge_mask_of(terrain_map: TerrainMap, mode: str = "x", device: str = "cpu") 
     """Edge mask [nx, ny] of ``terrain_map`` computed with the Warp kernel on ``device``."""
     import warp as wp
 
-    from xp_engine.kernels.common import upload_heights
     from xp_engine.kernels.edges import compute_edge_mask
+    from xp_engine.kernels.height_grid import shared_height_grid
 
-    heights = upload_heights(terrain_map.heights_m, device=device)
-    mask = wp.empty(heights.shape, dtype=wp.bool, device=device)
-    compute_edge_mask(heights, terrain_map.cell_m, mask, mode=mode, vertical_step_m=terrain_map.vertical_step_m)
+    grid = shared_height_grid(terrain_map, device)
+    mask = wp.empty(grid.heights_m.shape, dtype=wp.bool, device=device)
+    compute_edge_mask(grid, mask, mode=mode, vertical_step_m=terrain_map.vertical_step_m)
     return mask.numpy()
 
 
