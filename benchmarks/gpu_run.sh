@@ -81,7 +81,7 @@ for spec in "$@"; do
         --num-envs ${EVAL_ENVS:-256} --seconds ${EVAL_SECONDS:-30} --out "$OUT/eval_teacher" --quiet 2>&1 | tail -40 ;;
     scaling) $T $PY benchmarks/scaling.py --gpus ${SCALING_GPUS:-1 2 4} --num-envs 4096 --out "$OUT/scaling.json" 2>&1 | grep '^{' ;;
     trainbench) $T $PY benchmarks/train.py --device cuda:0 --num-envs 4096 --iterations ${BENCH_ITERS:-20} --warmup 5 \
-      --variants ${BENCH_VARIANTS:-base graph two_pass bf16 compile} --out "$OUT/train_bench.json" 2>&1 | grep '^{' ;;
+      --variants ${BENCH_VARIANTS:-base eager two_pass bf16 compile} --out "$OUT/train_bench.json" 2>&1 | grep '^{' ;;
     train) $T $PY -m xp_engine.train --max-iterations ${TRAIN_ITERS:-30} --log-dir "$OUT/logs" --run-name gpu --no-export ${TRAIN_ARGS:-} 2>&1 | grep -E "xp_engine|Mean reward|terrain_level|steps/s|Iteration time|Computation|Total" | tail -40 ;;
     *) echo "unknown stage $stage" ;;
   esac

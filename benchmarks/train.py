@@ -24,12 +24,12 @@ from _common import device_info, write_json  # noqa: E402
 
 VARIANTS = {
     "base": {},
+    "eager": {"graph_update": False},
     "no_tf32": {"tf32": False},
     "no_fused": {"fused_optimizer": False},
     "bf16": {"use_mixed_precision": True},
     "compile": {"torch_compile_mode": "default"},
     "no_obs_norm": {"obs_normalization": False},
-    "graph": {"graph_update": True},
     "two_pass": {"separate_extra_pass": True},
 }
 

@@ -9,7 +9,7 @@ import pytest
 import torch
 import warp as wp
 
-from xp_engine.kernels.common import upload_heights
+from xp_engine.kernels.height_grid import make_height_grid
 from xp_engine.kernels.hfield_contacts import cap_per_world_numpy, hfield_probe_contacts, hfield_probe_contacts_numpy
 from xp_engine.sim import SimCfg
 from xp_engine.sim import kernels as K
@@ -79,8 +79,8 @@ def _probe_run(device, pts, radius, heights, origin, cell, body, bodies_per_worl
     contacts = newton.Contacts(4 * n, 0, device=device)
     probe_of = wp.full(4 * n, -1, dtype=wp.int32, device=device)
     wc, wo = wp.zeros(worlds, dtype=wp.int32, device=device), wp.zeros(worlds, dtype=wp.int32, device=device)
-    hfield_probe_contacts(wp.array(pose, dtype=wp.transform, device=device), probes, upload_heights(heights, device=device),
-                          origin, cell, 0.01, 99, 0.0, wp.zeros(n, dtype=wp.float32, device=device), contacts, probe_of,
+    hfield_probe_contacts(wp.array(pose, dtype=wp.transform, device=device), probes,
+                          make_height_grid(heights, origin, cell, device=device), 0.01, 99, 0.0, wp.zeros(n, dtype=wp.float32, device=device), contacts, probe_of,
                           wp.zeros(1, dtype=wp.int32, device=device), device, world_count=wc, world_overflow=wo,
                           bodies_per_world=bodies_per_world, max_per_world=max_per_world)
     k = int(contacts.rigid_contact_count.numpy()[0])

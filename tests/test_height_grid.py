@@ -1,4 +1,5 @@
-"""HeightGrid: one device copy of a terrain map per process, shared by the env's kernels and the depth camera."""
+"""HeightGrid: one device copy of a terrain map per process, shared by the env's kernels, the probe contacts and the
+depth camera."""
 
 import dataclasses
 
@@ -18,6 +19,7 @@ def test_env_and_depth_camera_share_one_device_copy():
     assert env.height_grid is grid
     assert camera.height_grid is grid
     assert camera.height_grid.heights_m.ptr == env.height_grid.heights_m.ptr
+    assert env.sim.probe_contacts.grid is grid  # the physics' terrain contacts read the same copy
     assert shared_height_grid(env.terrain, "cpu") is grid  # a second call: the same struct, no new upload
     np.testing.assert_array_equal(grid.heights_m.numpy(), env.terrain.heights_m)
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from xp_engine.kernels.common import upload_heights
+from xp_engine.kernels.height_grid import make_height_grid
 from xp_engine.kernels.hfield_contacts import (
     build_probes,
     hfield_probe_contacts,
@@ -44,7 +44,7 @@ def _run(device, world_pts, radius, heights, body_rot=(0.0, 0.0, 0.0, 1.0), capa
     contacts = newton.Contacts(cap, 0, device=device)
     probe_of = wp.full(cap, -1, dtype=wp.int32, device=device)
     overflow = wp.zeros(1, dtype=wp.int32, device=device)
-    hfield_probe_contacts(body_q, probes, upload_heights(heights, device=device), ORIGIN, CELL, GAP, 99, 0.0,
+    hfield_probe_contacts(body_q, probes, make_height_grid(heights, ORIGIN, CELL, device=device), GAP, 99, 0.0,
                           wp.zeros(n, dtype=wp.float32, device=device), contacts, probe_of, overflow, device)
     k = int(contacts.rigid_contact_count.numpy()[0])
     out = {f: getattr(contacts, "rigid_contact_" + f).numpy()[:k] for f in

@@ -6,12 +6,15 @@ import numpy as np
 import pytest
 import warp as wp
 
-from xp_engine.kernels.common import upload_heights
+from xp_engine.kernels.height_grid import make_height_grid
 from xp_engine.kernels.hfield_contacts import (
     _closest_on_triangle_np,
     hfield_probe_contacts,
+    dilate_max_numpy,
     hfield_probe_contacts_numpy,
+    make_terrain_walls,
     wall_moves,
+    wall_tables_numpy,
 )
 from xp_engine.terrain.mesh import grid_triangles, vertex_moves
 
@@ -46,12 +49,10 @@ def _contacts(device, pts, radius, heights, walls: bool):
     body_q = wp.array([np.array([0, 0, 0, 0, 0, 0, 1], np.float32)], dtype=wp.transform, device=device)
     contacts = newton.Contacts(2 * n, 0, device=device)
     probe_of = wp.full(2 * n, -1, dtype=wp.int32, device=device)
-    mx, my = wall_moves(heights, CELL, VS)
-    moves = dict(move_x=wp.array(mx, dtype=wp.int8, device=device), move_y=wp.array(my, dtype=wp.int8, device=device),
-                 walls=walls)
-    hfield_probe_contacts(body_q, probes, upload_heights(heights, device=device), ORIGIN, CELL, GAP, 0, 0.0,
+    hfield_probe_contacts(body_q, probes, make_height_grid(heights, ORIGIN, CELL, device=device), GAP, 0, 0.0,
                           wp.zeros(n, dtype=wp.float32, device=device), contacts, probe_of,
-                          wp.zeros(1, dtype=wp.int32, device=device), device, **moves)
+                          wp.zeros(1, dtype=wp.int32, device=device), device,
+                          walls=make_terrain_walls(heights, CELL, VS, device=device, enabled=walls))
     k = int(contacts.rigid_contact_count.numpy()[0])
     normal, point0 = contacts.rigid_contact_normal.numpy()[:k], contacts.rigid_contact_point0.numpy()[:k]
     out = {}
@@ -224,6 +225,22 @@ def test_the_physics_core_collides_with_the_mesh_its_config_names(walls):
     core = PhysicsCore(SimCfg(num_envs=1, device="cpu", terrain_walls=walls), terrain=tm)
     pc = core.probe_contacts
     mx, my = wall_moves(h, CELL, VS)
-    assert pc.walls is walls and mx.any()
-    np.testing.assert_array_equal(pc.move_x.numpy(), mx if walls else 0)
-    np.testing.assert_array_equal(pc.move_y.numpy(), my if walls else 0)
+    assert pc.walls.enabled == int(walls) and mx.any()
+    if walls:
+        np.testing.assert_array_equal(pc.walls.move_x.numpy(), mx)
+        np.testing.assert_array_equal(pc.walls.move_y.numpy(), my)
+    assert pc.grid.heights_m.shape == h.shape
+
+
+def test_neighbourhood_tables_bound_every_vertex_within_two_cells():
+    rng = np.random.default_rng(4)
+    h = (np.round(rng.uniform(-0.3, 0.3, (17, 13)) / VS) * VS).astype(np.float32)
+    t = wall_tables_numpy(h, CELL, VS)
+    moved = (t["move_x"] != 0) | (t["move_y"] != 0)
+    assert moved.any() and not moved.all()
+    for i in range(17):
+        for j in range(13):
+            win = (slice(max(i - 2, 0), i + 3), slice(max(j - 2, 0), j + 3))
+            assert t["top_near_m"][i, j] == h[win].max()
+            assert t["moved_near"][i, j] == int(moved[win].any())
+    np.testing.assert_array_equal(dilate_max_numpy(np.eye(3, dtype=np.int8), 1), np.ones((3, 3), np.int8))

@@ -60,8 +60,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--obs-normalization", choices=("on", "off"), default=None,
                    help="empirical observation normalization (default on; the reference has none)")
     p.add_argument("--mixed-precision", action="store_true", help="bf16 autocast in the PPO update")
-    p.add_argument("--graph-update", action="store_true",
-                   help="replay each PPO minibatch step as a CUDA graph (one GPU; PPOCfg.graph_update)")
+    p.add_argument("--graph-update", choices=("on", "off"), default=None,
+                   help="replay each PPO minibatch step as a CUDA graph (default on; one GPU only: PPOCfg.graph_update)")
     p.add_argument("--compile", default=None, choices=("default", "max-autotune-no-cudagraphs"),
                    help="torch.compile the actor and critic")
     p.add_argument("--no-export", action="store_true", help="skip the TorchScript/ONNX export at the end")
@@ -188,7 +188,7 @@ def _train_teacher(args: argparse.Namespace):
     if args.compile:
         ppo_cfg = ppo_cfg.replace(torch_compile_mode=args.compile)
     if args.graph_update:
-        ppo_cfg = ppo_cfg.replace(graph_update=True)
+        ppo_cfg = ppo_cfg.replace(graph_update=args.graph_update == "on")
     meta = checkpoint_meta(expected_obs_layout(env_cfg), ppo_cfg, task)
 
     # Everything a user can get wrong is checked before the env is built and before any folder is made.

@@ -38,6 +38,8 @@ import math
 import numpy as np
 import warp as wp
 
+from xp_engine.kernels.height_grid import HeightGrid
+
 PROBE_KINDS = ("sphere", "capsule", "box")
 """Shape kinds the probes cover (``xp_engine.sim.shapes`` names)."""
 
@@ -99,6 +101,70 @@ def wall_moves(heights_m: np.ndarray, cell_m: float, vertical_step_m: float = 0.
     if vertical_step_m > 0:
         return vertex_moves(np.round(h / vertical_step_m), round(max_slope * cell_m / vertical_step_m, 9))
     return vertex_moves(h, max_slope * cell_m)
+
+
+WALL_NEAR_CELLS = 2
+"""Radius [cells] of the neighbourhood tables ``top_near_m`` / ``moved_near``: a probe whose reach is at most one
+cell touches only triangles of the 3 x 3 cells around it, one cell further with moved vertices, so the tables at
+the 2 x 2 vertices of its cell cover every vertex it can meet."""
+
+
+def dilate_max_numpy(a: np.ndarray, radius: int) -> np.ndarray:
+    """Max over the (2 radius + 1)^2 vertices around each vertex (clipped at the grid edge), same shape and dtype."""
+    out = np.asarray(a).copy()
+    for axis in (0, 1):
+        src = out.copy()
+        n = src.shape[axis]
+        for r in range(1, radius + 1):
+            if r >= n:
+                break
+            lo = [slice(None)] * 2
+            hi = [slice(None)] * 2
+            lo[axis], hi[axis] = slice(0, n - r), slice(r, n)
+            np.maximum(out[tuple(lo)], src[tuple(hi)], out=out[tuple(lo)])
+            np.maximum(out[tuple(hi)], src[tuple(lo)], out=out[tuple(hi)])
+    return out
+
+
+def wall_tables_numpy(heights_m: np.ndarray, cell_m: float, vertical_step_m: float = 0.0) -> dict[str, np.ndarray]:
+    """The wall mesh's device tables on the host: ``move_x``, ``move_y`` (int8 [nx, ny], ``wall_moves``),
+    ``top_near_m`` (float32 [nx, ny], highest vertex within ``WALL_NEAR_CELLS``) and ``moved_near`` (int8 [nx, ny],
+    1 where a vertex within ``WALL_NEAR_CELLS`` moved)."""
+    mx, my = wall_moves(heights_m, cell_m, vertical_step_m)
+    h = np.asarray(heights_m, np.float32)
+    return {"move_x": mx, "move_y": my, "top_near_m": dilate_max_numpy(h, WALL_NEAR_CELLS),
+            "moved_near": dilate_max_numpy(((mx != 0) | (my != 0)).astype(np.int8), WALL_NEAR_CELLS)}
+
+
+@wp.struct
+class TerrainWalls:
+    """The reference mesh's vertical faces for the probe kernel (``make_terrain_walls``): ``enabled`` 1 = walls, 0 =
+    the plain grid; ``move_x`` / ``move_y`` int8 [nx, ny] vertex moves [cells]; ``top_near_m`` float32 [nx, ny]
+    highest vertex [m] and ``moved_near`` int8 [nx, ny] any moved vertex within ``WALL_NEAR_CELLS``."""
+
+    enabled: wp.int32
+    move_x: wp.array2d(dtype=wp.int8)
+    move_y: wp.array2d(dtype=wp.int8)
+    top_near_m: wp.array2d(dtype=wp.float32)
+    moved_near: wp.array2d(dtype=wp.int8)
+
+
+def make_terrain_walls(heights_m: np.ndarray, cell_m: float, vertical_step_m: float = 0.0, device=None,
+                       enabled: bool = True) -> TerrainWalls:
+    """Upload the wall tables of a height grid [m] (``wall_tables_numpy``); ``enabled=False`` gives the plain grid
+    (1 x 1 placeholder tables the kernel never reads)."""
+    walls = TerrainWalls()
+    walls.enabled = 1 if enabled else 0
+    if enabled:
+        t = wall_tables_numpy(heights_m, cell_m, vertical_step_m)
+    else:
+        t = {"move_x": np.zeros((1, 1), np.int8), "move_y": np.zeros((1, 1), np.int8),
+             "top_near_m": np.zeros((1, 1), np.float32), "moved_near": np.zeros((1, 1), np.int8)}
+    walls.move_x = wp.array(t["move_x"], dtype=wp.int8, device=device)
+    walls.move_y = wp.array(t["move_y"], dtype=wp.int8, device=device)
+    walls.top_near_m = wp.array(t["top_near_m"], dtype=wp.float32, device=device)
+    walls.moved_near = wp.array(t["moved_near"], dtype=wp.int8, device=device)
+    return walls
 
 
 # ------------------------------------------------------------------------------------------------- Warp kernel
@@ -241,13 +307,8 @@ def hfield_probe_contacts_kernel(
     probe_shape: wp.array[wp.int32],
     probe_local: wp.array[wp.vec3],
     probe_radius: wp.array[wp.float32],
-    heights: wp.array2d[wp.float32],
-    move_x: wp.array2d[wp.int8],
-    move_y: wp.array2d[wp.int8],
-    walls: int,
-    x0: float,
-    y0: float,
-    cell: float,
+    grid: HeightGrid,
+    walls: TerrainWalls,
     gap: float,
     terrain_shape: int,
     terrain_margin: float,
@@ -276,6 +337,12 @@ def hfield_probe_contacts_kernel(
     r = probe_radius[k]
     if not (wp.isfinite(p[0]) and wp.isfinite(p[1]) and wp.isfinite(p[2])):
         return  # a diverged env gets no terrain contacts (the env resets it)
+    heights = grid.heights_m
+    move_x = walls.move_x
+    move_y = walls.move_y
+    x0 = wp.float32(grid.origin_x_m)
+    y0 = wp.float32(grid.origin_y_m)
+    cell = wp.float32(grid.cell_m)
     nx = heights.shape[0]
     ny = heights.shape[1]
     u = (p[0] - x0) / cell
@@ -292,11 +359,21 @@ def hfield_probe_contacts_kernel(
     # a cell on every side: a moved vertex's triangles reach one cell further)
     top = float(-1.0e30)
     moved = int(0)
-    for i in range(wp.max(i_lo - walls, 0), wp.min(i_hi + 1 + walls, nx - 1) + 1):
-        for j in range(wp.max(j_lo - walls, 0), wp.min(j_hi + 1 + walls, ny - 1) + 1):
-            top = wp.max(top, heights[i, j])
-            if walls != 0:
-                moved = moved | int(move_x[i, j]) | int(move_y[i, j])
+    if walls.enabled != 0 and reach <= cell:
+        # the neighbourhood tables at the 2 x 2 vertices of the probe's cell cover that grown block
+        iu = wp.clamp(int(wp.floor(u)), 0, nx - 2)
+        jv = wp.clamp(int(wp.floor(v)), 0, ny - 2)
+        top = wp.max(wp.max(walls.top_near_m[iu, jv], walls.top_near_m[iu + 1, jv]),
+                     wp.max(walls.top_near_m[iu, jv + 1], walls.top_near_m[iu + 1, jv + 1]))
+        moved = (int(walls.moved_near[iu, jv]) | int(walls.moved_near[iu + 1, jv]) | int(walls.moved_near[iu, jv + 1])
+                 | int(walls.moved_near[iu + 1, jv + 1]))
+    else:
+        w = walls.enabled
+        for i in range(wp.max(i_lo - w, 0), wp.min(i_hi + 1 + w, nx - 1) + 1):
+            for j in range(wp.max(j_lo - w, 0), wp.min(j_hi + 1 + w, ny - 1) + 1):
+                top = wp.max(top, heights[i, j])
+                if w != 0:
+                    moved = moved | int(move_x[i, j]) | int(move_y[i, j])
     if p[2] - reach > top:
         return
     ext = int(0)
@@ -340,9 +417,9 @@ def hfield_probe_contacts_kernel(
         sep = d - r
     if sep >= gap:
         return
-    w = probe_body[k] // bodies_per_world
-    if wp.atomic_add(world_count, w, 1) >= max_per_world:
-        world_overflow[w] = 1  # this world's share is full: the contact is dropped (and counted by the sim)
+    world = probe_body[k] // bodies_per_world
+    if wp.atomic_add(world_count, world, 1) >= max_per_world:
+        world_overflow[world] = 1  # this world's share is full: the contact is dropped (and counted by the sim)
         return
     slot = wp.atomic_add(count, 0, 1)
     if slot >= max_contacts:
@@ -378,14 +455,15 @@ def _clamp_count_kernel(count: wp.array[wp.int32], max_contacts: int, overflow: 
         count[0] = max_contacts
 
 
-def hfield_probe_contacts(body_q, probes: dict, heights, origin_xy_m, cell_m: float, gap_m: float, terrain_shape: int,
+def hfield_probe_contacts(body_q, probes: dict, grid: HeightGrid, gap_m: float, terrain_shape: int,
                           terrain_margin: float, shape_margin, contacts, probe_of_contact, overflow, device, *,
                           world_count=None, world_overflow=None, bodies_per_world: int = 1 << 30,
-                          max_per_world: int = 1 << 30, move_x=None, move_y=None, walls: bool = True) -> None:
+                          max_per_world: int = 1 << 30, walls: TerrainWalls | None = None) -> None:
     """Rewrite ``contacts`` (a newton.Contacts) with the probe contacts; graph-capturable (no host reads).
-    ``probes``: device arrays from ``build_probes``; ``overflow`` [1] int32 counts detections that ran out of slots.
-    ``move_x`` / ``move_y``: int8 wp.array2d [nx, ny] vertex moves of the wall mesh (``wall_moves``), used where
-    ``walls``; None: the plain grid (ramps), with zero moves allocated here (not for a captured step: pass arrays).
+    ``probes``: device arrays from ``build_probes``; ``grid``: the terrain (``kernels.height_grid``); ``overflow``
+    [1] int32 counts detections that ran out of slots. ``walls``: the reference mesh's vertical faces
+    (``make_terrain_walls``); None: the plain grid, with placeholder tables allocated here (pass them for a captured
+    step).
 
     Per-world cap: world ``probe_body // bodies_per_world`` keeps at most ``max_per_world`` contacts (which ones is
     up to the launch order); ``world_count`` [W] int32 receives each world's contacts before the cap and
@@ -395,16 +473,14 @@ def hfield_probe_contacts(body_q, probes: dict, heights, origin_xy_m, cell_m: fl
         world_count = wp.zeros(1, dtype=wp.int32, device=device)
         world_overflow = wp.zeros(1, dtype=wp.int32, device=device)
         bodies_per_world = 1 << 30
-    if move_x is None or move_y is None:
-        move_x = wp.zeros(heights.shape, dtype=wp.int8, device=device)
-        move_y = wp.zeros(heights.shape, dtype=wp.int8, device=device)
-        walls = False
+    if walls is None:
+        walls = make_terrain_walls(None, grid.cell_m, device=device, enabled=False)
     wp.launch(_begin_detection_kernel, dim=world_count.shape[0], device=device,
               inputs=[contacts.rigid_contact_count, contacts.contact_generation, world_count, world_overflow])
     wp.launch(hfield_probe_contacts_kernel, dim=probes["shape"].shape[0], device=device,
-              inputs=[body_q, probes["body"], probes["shape"], probes["local"], probes["radius"], heights, move_x,
-                      move_y, int(bool(walls)), float(origin_xy_m[0]), float(origin_xy_m[1]), float(cell_m), float(gap_m), int(terrain_shape),
-                      float(terrain_margin), shape_margin, cap, int(bodies_per_world), int(max_per_world)],
+              inputs=[body_q, probes["body"], probes["shape"], probes["local"], probes["radius"], grid, walls,
+                      float(gap_m), int(terrain_shape), float(terrain_margin), shape_margin, cap,
+                      int(bodies_per_world), int(max_per_world)],
               outputs=[contacts.rigid_contact_count, contacts.rigid_contact_shape0, contacts.rigid_contact_shape1,
                        contacts.rigid_contact_point0, contacts.rigid_contact_point1, contacts.rigid_contact_offset0,
                        contacts.rigid_contact_offset1, contacts.rigid_contact_margin0, contacts.rigid_contact_margin1,
@@ -464,6 +540,7 @@ def hfield_probe_contacts_numpy(probe_world: np.ndarray, radius: np.ndarray, hei
     walls = move_x is not None and move_y is not None
     mx = np.asarray(move_x, np.int64) if walls else np.zeros(h.shape, np.int64)
     my = np.asarray(move_y, np.int64) if walls else np.zeros(h.shape, np.int64)
+    moved_near = dilate_max_numpy((mx != 0) | (my != 0), WALL_NEAR_CELLS)
 
     def vert(i, j):
         return np.array([x0 + i * cell_m, y0 + j * cell_m, h[i, j]])
@@ -489,7 +566,12 @@ def hfield_probe_contacts_numpy(probe_world: np.ndarray, radius: np.ndarray, hei
         if p[2] - reach > h[ti, tj].max():
             out.append(None)
             continue
-        ext = 1 if walls and (np.any(mx[ti, tj] != 0) or np.any(my[ti, tj] != 0)) else 0
+        if walls and reach <= cell_m:  # the kernel's neighbourhood table at the 2 x 2 vertices of the probe's cell
+            iu = int(np.clip(np.floor((p[0] - x0) / cell_m), 0, nx - 2))
+            jv = int(np.clip(np.floor((p[1] - y0) / cell_m), 0, ny - 2))
+            ext = int(moved_near[iu:iu + 2, jv:jv + 2].any())
+        else:
+            ext = 1 if walls and (np.any(mx[ti, tj] != 0) or np.any(my[ti, tj] != 0)) else 0
         best, c_best = np.inf, p
         for i in range(max(i_lo - ext, 0), min(i_hi + ext, nx - 2) + 1):
             for j in range(max(j_lo - ext, 0), min(j_hi + ext, ny - 2) + 1):

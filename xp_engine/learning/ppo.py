@@ -49,8 +49,10 @@ class PPOCfg:
     """Train estimator and history encoder in their own pass after the PPO epochs (roa.py)."""
     # speed options (measured in benchmarks/RESULTS.md)
     fused_optimizer: bool = True
-    graph_update: bool = False
-    """Replay each PPO minibatch step as a CUDA graph (one GPU; graph_update.py)."""
+    graph_update: bool = True
+    """Replay each PPO minibatch step as a CUDA graph (graph_update.py): on one CUDA GPU only (eager on the CPU, with
+    several GPUs and with ``torch_compile_mode``). Measured on an H100 at 4096 envs: update 0.156 -> 0.073 s per iteration, 317k -> 415k env
+    steps/s (benchmarks/RESULTS.md)."""
     use_mixed_precision: bool = False
     torch_compile_mode: str | None = None
     tf32: bool = True
@@ -98,7 +100,7 @@ class PPOCfg:
                           "dagger_update_freq": self.dagger_update_freq, "estimator_lr": self.estimator_lr,
                           "history_lr": self.history_lr, "update_with_true_state": self.update_with_true_state,
                           "fused_optimizer": self.fused_optimizer, "separate_extra_pass": self.separate_extra_pass,
-                          "graph_update": self.graph_update},
+                          "graph_update": self.graph_update and self.torch_compile_mode is None},
             "actor": self.actor_cfg(),
             "critic": {"class_name": "MLPModel", "hidden_dims": list(self.critic_hidden_dims), "activation": "elu",
                        "obs_normalization": self.obs_normalization},

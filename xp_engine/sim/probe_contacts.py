@@ -10,7 +10,7 @@ import numpy as np
 import warp as wp
 
 from xp_engine.kernels import hfield_contacts as HC
-from xp_engine.kernels.common import upload_heights
+from xp_engine.kernels.height_grid import shared_height_grid
 from xp_engine.terrain.map import TerrainMap
 
 
@@ -48,16 +48,11 @@ class ProbeContacts:
                        "local": wp.array(table["local"], dtype=wp.vec3, device=device),
                        "radius": wp.array(table["radius"], dtype=wp.float32, device=device)}
         self.probes_per_env = len(table["shape"]) // num_envs
-        self.heights = upload_heights(terrain.heights_m, device=device)
-        self.walls = bool(walls)
-        self.move_x = self.move_y = None
-        if self.walls:  # the reference mesh's vertical faces (kernels.hfield_contacts.wall_moves)
-            mx, my = HC.wall_moves(terrain.heights_m, terrain.cell_m, terrain.vertical_step_m)
-            self.move_x = wp.array(mx, dtype=wp.int8, device=device)
-            self.move_y = wp.array(my, dtype=wp.int8, device=device)
-        else:  # zero moves: the plain grid
-            self.move_x = wp.zeros(terrain.heights_m.shape, dtype=wp.int8, device=device)
-            self.move_y = wp.zeros(terrain.heights_m.shape, dtype=wp.int8, device=device)
+        self.grid = shared_height_grid(terrain, device)
+        """The terrain (``kernels.height_grid``): the process's one device copy of the map."""
+        self.walls = HC.make_terrain_walls(terrain.heights_m, terrain.cell_m, terrain.vertical_step_m, device,
+                                           enabled=walls)
+        """The reference mesh's vertical faces (``SimCfg.terrain_walls``; ``enabled`` 0: the plain grid's ramps)."""
         self.contacts = newton.Contacts(capacity, 0, device=device)
         self.probe_of_contact = wp.full(capacity, -1, dtype=wp.int32, device=device)
         self._overflow = wp.zeros(1, dtype=wp.int32, device=device)
@@ -69,10 +64,8 @@ class ProbeContacts:
 
     def collide(self, state) -> None:
         """Rewrite ``contacts`` for the bodies of ``state`` (``state.body_q``)."""
-        tm = self.terrain
-        HC.hfield_probe_contacts(state.body_q, self.probes, self.heights, tm.origin_xy_m, tm.cell_m, self.gap_m,
-                                 self.terrain_shape, self.terrain_margin, self.shape_margin, self.contacts,
-                                 self.probe_of_contact, self._overflow, self.device, world_count=self.world_count,
+        HC.hfield_probe_contacts(state.body_q, self.probes, self.grid, self.gap_m, self.terrain_shape,
+                                 self.terrain_margin, self.shape_margin, self.contacts, self.probe_of_contact,
+                                 self._overflow, self.device, world_count=self.world_count,
                                  world_overflow=self.world_overflow, bodies_per_world=self.bodies_per_env,
-                                 max_per_world=self.max_per_world, move_x=self.move_x, move_y=self.move_y,
-                                 walls=self.walls)
+                                 max_per_world=self.max_per_world, walls=self.walls)
