@@ -244,3 +244,11 @@ def test_neighbourhood_tables_bound_every_vertex_within_two_cells():
             assert t["top_near_m"][i, j] == h[win].max()
             assert t["moved_near"][i, j] == int(moved[win].any())
     np.testing.assert_array_equal(dilate_max_numpy(np.eye(3, dtype=np.int8), 1), np.ones((3, 3), np.int8))
+
+
+def test_a_walls_setting_that_is_not_a_bool_is_refused():
+    from xp_engine.sim.config import SimCfg
+
+    for bad in ("False", 0, None):
+        with pytest.raises(ValueError, match="SimCfg.terrain_walls must be True or False"):
+            SimCfg(terrain_walls=bad)

@@ -127,6 +127,9 @@ class SimCfg:
                              f" got {self.collide_every_substeps!r}")
         if not isinstance(self.triangle_pairs_per_shape, int) or self.triangle_pairs_per_shape < 1:
             raise ValueError(f"SimCfg.triangle_pairs_per_shape must be an integer >= 1, got {self.triangle_pairs_per_shape!r}")
+        for name in ("terrain_walls", "cap_contacts_per_world", "cylinders_as_capsules", "use_cuda_graph"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"SimCfg.{name} must be True or False, got {getattr(self, name)!r}")
         if not (self.contact_gap_m >= 0):
             raise ValueError(f"SimCfg.contact_gap_m must be >= 0 [m], got {self.contact_gap_m}")
         if self.pd_mode not in PD_MODES:
