@@ -9,8 +9,8 @@ Metrics (one JSON line each on stdout, all of them in --out):
   as a plain ``wp.launch``; torch is the legged_gym ``_get_heights`` formulation (yaw-only quaternion rotation,
   fancy indexing of three cells, min), run eagerly. ``ratio = torch_us / warp_us`` (graph time on CUDA).
 - ``scandots_noisy``: the same with all four noise terms on (Warp only, graph on CUDA).
-- ``edge_mask``: the full default map (3800 x 3400 cells), modes x and xy; torch = shifted comparisons plus
-  ``max_pool2d`` dilation.
+- ``edge_mask``: the full default map (3800 x 3400 cells), modes x and xy, in the map's 5 mm height units as the
+  env computes it; torch = the same rule as shifted comparisons plus ``max_pool2d`` dilation.
 Warm-up (JIT, first launches) is excluded and reported separately as ``jit_s``. Each metric checks its workload
 (outputs agree with torch, the scan is not constant or all clipped, the mask is neither empty nor full).
 """
@@ -59,20 +59,30 @@ def scandots_torch(heights: torch.Tensor, origin: tuple[float, float], cell: flo
     return torch.clamp(pose[:, 2:3] - 0.3 - h, -1.0, 1.0)
 
 
-def edge_mask_torch(heights: torch.Tensor, cell: float, mode: str) -> torch.Tensor:
-    """Low-side cells of rises > 1.5 cell (diagonals sqrt(2) x), dilated by one cell with max_pool2d -> bool."""
-    thr = 1.5 * cell
-    h = heights
-    raw = torch.zeros_like(h, dtype=torch.bool)
-    offsets = [(1, 0), (-1, 0)]
-    if mode == "xy":
-        offsets += [(0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]
+def edge_mask_torch(heights: torch.Tensor, cell: float, mode: str, vertical_step_m: float) -> torch.Tensor:
+    """The edge rule of ``kernels.edges`` with shifted comparisons and max_pool2d -> bool [nx, ny]: heights compared
+    in whole height units ``round(h / vertical_step_m)`` against 1.5 cell / vertical_step_m (diagonals sqrt(2) x);
+    x mode: exactly one x-neighbour rises (the reference's move_x != 0), dilated along x by one cell; xy: any of
+    the 8 neighbours rises, dilated by the plus-shaped disk of one cell."""
+    thr = 1.5 * cell / vertical_step_m
+    h = torch.floor(heights.double() / vertical_step_m + 0.5)
     nx, ny = h.shape
-    for di, dj in offsets:
+
+    def rises(di: int, dj: int) -> torch.Tensor:
         t = thr * (math.sqrt(2.0) if di and dj else 1.0)
+        out = torch.zeros_like(h, dtype=torch.bool)
         i0, i1, j0, j1 = max(0, -di), nx - max(0, di), max(0, -dj), ny - max(0, dj)
-        raw[i0:i1, j0:j1] |= (h[i0 + di : i1 + di, j0 + dj : j1 + dj] - h[i0:i1, j0:j1]) > t
-    f = raw[None, None].to(h.dtype)
+        out[i0:i1, j0:j1] = (h[i0 + di : i1 + di, j0 + dj : j1 + dj] - h[i0:i1, j0:j1]) > t
+        return out
+
+    nxt, prv = rises(1, 0), rises(-1, 0)
+    if mode == "xy":
+        raw = nxt | prv
+        for di, dj in ((0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)):
+            raw |= rises(di, dj)
+    else:
+        raw = nxt != prv
+    f = raw[None, None].to(heights.dtype)
     out = torch.nn.functional.max_pool2d(f, (3, 1), stride=1, padding=(1, 0))
     if mode == "xy":  # plus-shaped disk of radius 1 cell = union of the (3, 1) and (1, 3) windows
         out = torch.maximum(out, torch.nn.functional.max_pool2d(f, (1, 3), stride=1, padding=(0, 1)))
@@ -238,17 +248,18 @@ def main(argv: list[str] | None = None) -> dict:
     edge_reps = max(1, reps // 20) if is_cuda else 1
     for mode in ("x", "xy"):
         def warp_edges(mode=mode):
-            compute_edge_mask(hgrid, mask, mode=mode)
+            compute_edge_mask(hgrid, mask, mode=mode, vertical_step_m=terrain.vertical_step_m)
 
         t = time.perf_counter()
         warp_edges()
         wp.synchronize_device(device)
         jit_s = time.perf_counter() - t
-        expected = edge_mask_torch(heights_t, terrain.cell_m, mode)
+        expected = edge_mask_torch(heights_t, terrain.cell_m, mode, terrain.vertical_step_m)
         equal = bool(torch.equal(mask_t, expected))
         frac = float(mask_t.float().mean())
         warp_us = time_warp(warp_edges, device, edge_reps, graph=is_cuda)
-        torch_us = time_torch(lambda mode=mode: edge_mask_torch(heights_t, terrain.cell_m, mode), tdev, edge_reps)
+        torch_us = time_torch(lambda mode=mode: edge_mask_torch(heights_t, terrain.cell_m, mode, terrain.vertical_step_m),
+                              tdev, edge_reps)
         emit({
             "metric": "edge_mask", "mode": mode, "cells": int(hgrid.heights_m.size), "warp_us": warp_us, "graph": is_cuda,
             "torch_us": torch_us, "ratio": torch_us / warp_us, "jit_s": jit_s,
