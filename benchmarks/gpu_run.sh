@@ -13,6 +13,7 @@
 #                                        the `cachepack` stage) to extract into $WARP_CACHE_PATH first; CUBIN
 #                                        loading is then forced (XP_ENGINE_WARP_CUDA_OUTPUT=cubin)
 #   TRAIN_ITERS, TRAIN_ARGS, KNOBS, VARIANT_TERRAIN   stage options, see the stages below
+#   TEACHER=<model_*.pt>                 the teacher the `student` stage distils and `eval_student` compares against
 # `python benchmarks/summarize.py $OUT/*.json` prints the physics and env tables; benchmarks/RESULTS.md has the
 # figures measured with these stages.
 set -o pipefail
@@ -79,6 +80,20 @@ for spec in "$@"; do
       RUNS=${RUNS:-/tmp/xp_runs}; last=$(ls -t "$RUNS"/teacher/model_*.pt | head -1)
       $T $PY -m xp_engine.evaluate --compare "privileged=$last@privileged" "deployable=$last@deploy" \
         --num-envs ${EVAL_ENVS:-256} --seconds ${EVAL_SECONDS:-30} --out "$OUT/eval_teacher" --quiet 2>&1 | tail -40 ;;
+    student)  # one piece of the depth-student distillation: starts it from $TEACHER, or resumes its newest checkpoint
+      RUNS=${RUNS:-/tmp/xp_runs}; last=$(ls -t "$RUNS"/student/model_*.pt 2>/dev/null | head -1)
+      if [ -n "$last" ]; then a=(--resume "$last"); else a=(--teacher "${TEACHER:?TEACHER=<teacher model_*.pt>}" --log-dir "$RUNS" --run-name student); fi
+      $T $PY -m xp_engine.train --student --task parkour_student --num-envs ${STUDENT_ENVS:-1024} --heading ${HEADING:-mts} \
+        --max-minutes ${MINUTES:-8} "${a[@]}" ${TRAIN_ARGS:-} 2>&1 | grep -vE "^\s*$|Warning|CollisionPipeline|Episode_Reward" | grep -E "xp_engine|Learning iteration|terrain_level|goals_reached|fell_frac|diverged|overflow|loss|heading|Iteration time|Traceback|Error|error" | tail -60 | tee -a "$OUT/student_log.txt"
+      d="$RUNS/student"; cp "$d"/curve.png "$OUT"/student_curve.png 2>/dev/null; cp "$d"/curve.json "$OUT"/student_curve.json 2>/dev/null
+      cp "$(ls -t "$d"/model_*.pt | head -1)" "$OUT"/ 2>/dev/null
+      [ -d "$d/exported" ] && tar -C "$d" -cf "$OUT/student_exported.tar" exported ;;
+    eval_student)  # the student's export against the teacher's deployable form, same courses
+      RUNS=${RUNS:-/tmp/xp_runs}
+      $T $PY -m xp_engine.evaluate --compare "teacher=${TEACHER:?TEACHER=<teacher model_*.pt>}@deploy" "student=$RUNS/student/exported/policy.pt" \
+        --num-envs ${EVAL_ENVS:-256} --seconds ${EVAL_SECONDS:-30} --out "$OUT/eval_student" --quiet 2>&1 | tail -40 ;;
+    distill) $T $PY benchmarks/distill.py --device cuda:0 --num-envs ${STUDENT_ENVS:-1024} --steps 120 --iterations 5 \
+      --out "$OUT/distill.json" 2>&1 | grep '^{' ;;
     scaling) $T $PY benchmarks/scaling.py --gpus ${SCALING_GPUS:-1 2 4} --num-envs 4096 --out "$OUT/scaling.json" 2>&1 | grep '^{' ;;
     trainbench) $T $PY benchmarks/train.py --device cuda:0 --num-envs 4096 --iterations ${BENCH_ITERS:-20} --warmup 5 \
       --variants ${BENCH_VARIANTS:-base eager two_pass bf16 compile} --out "$OUT/train_bench.json" 2>&1 | grep '^{' ;;
