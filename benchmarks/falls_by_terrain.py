@@ -1,6 +1,7 @@
 """Contact-path fidelity on the parkour map: how many trotting robots fall, per sub-terrain type, JSON out.
 
-Robots spawn along random courses (as in ``physics.py``), trot in place with the scripted gait and are never reset;
+Robots spawn along random courses (``physics.spawn_on_map`` with ``clear=False``: at the bare cell height of any
+point, the workload of the recorded results), trot in place with the scripted gait and are never reset;
 a robot counts as fallen from the first step its trunk is less than 0.15 m above the terrain cell under it or
 tilted more than 60 degrees. Two contact paths that model the same physics give about the same counts.
 
@@ -32,7 +33,7 @@ def run_case(args, path: str, colliders: str) -> dict:
 
     terrain = generate_terrain(default_terrain_cfg())
     n = args.num_envs
-    spawn = spawn_on_map(terrain, n, np.random.default_rng(args.seed))
+    spawn = spawn_on_map(terrain, n, np.random.default_rng(args.seed), clear=False)
     core = PhysicsCore(SimCfg(num_envs=n, device=args.device, contact_path=path, terrain_colliders=colliders),
                        terrain=terrain, spawn_xyz_m=spawn)
     length, width = terrain.sub_size_m
