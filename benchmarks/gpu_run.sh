@@ -72,7 +72,7 @@ for spec in "$@"; do
       RUNS=${RUNS:-/tmp/xp_runs}; last=$(ls -t "$RUNS"/teacher/model_*.pt 2>/dev/null | head -1)
       if [ -n "$last" ]; then a=(--resume "$last"); else a=(--log-dir "$RUNS" --run-name teacher); fi
       $T $PY -m xp_engine.train --task parkour_teacher --num-envs ${TEACHER_ENVS:-4096} --max-minutes ${MINUTES:-8} \
-        "${a[@]}" ${TRAIN_ARGS:-} 2>&1 | grep -vE "^\s*$|Warning|CollisionPipeline" | grep -E "xp_engine|Learning iteration|Mean reward|terrain_level|goals_reached|fell_frac|diverged|overflow|Collection|Iteration time|Traceback|Error|error" | tail -60 | tee -a "$OUT/teacher_log.txt"
+        "${a[@]}" ${TRAIN_ARGS:-} 2>&1 | grep -vE "^\s*$|Warning|CollisionPipeline" | grep -E "xp_engine|Learning iteration|Mean reward|terrain_level|goals_reached|fell_frac|diverged|overflow|unconverged|Collection|Iteration time|Traceback|Error|error" | tail -60 | tee -a "$OUT/teacher_log.txt"
       d="$RUNS/teacher"; cp "$d"/curve.png "$d"/curve.json "$d"/config.json "$OUT"/ 2>/dev/null
       cp "$(ls -t "$d"/model_*.pt | head -1)" "$OUT"/ 2>/dev/null
       [ -d "$d/exported" ] && tar -C "$d" -cf "$OUT/exported.tar" exported ;;
@@ -84,7 +84,7 @@ for spec in "$@"; do
       RUNS=${RUNS:-/tmp/xp_runs}; last=$(ls -t "$RUNS"/student/model_*.pt 2>/dev/null | head -1)
       if [ -n "$last" ]; then a=(--resume "$last"); else a=(--teacher "${TEACHER:?TEACHER=<teacher model_*.pt>}" --log-dir "$RUNS" --run-name student); fi
       $T $PY -m xp_engine.train --student --task parkour_student --num-envs ${STUDENT_ENVS:-1024} --heading ${HEADING:-mts} \
-        --max-minutes ${MINUTES:-8} "${a[@]}" ${TRAIN_ARGS:-} 2>&1 | grep -vE "^\s*$|Warning|CollisionPipeline|Episode_Reward" | grep -E "xp_engine|Learning iteration|terrain_level|goals_reached|fell_frac|diverged|overflow|loss|heading|Iteration time|Traceback|Error|error" | tail -60 | tee -a "$OUT/student_log.txt"
+        --max-minutes ${MINUTES:-8} "${a[@]}" ${TRAIN_ARGS:-} 2>&1 | grep -vE "^\s*$|Warning|CollisionPipeline|Episode_Reward" | grep -E "xp_engine|Learning iteration|terrain_level|goals_reached|fell_frac|diverged|overflow|unconverged|loss|heading|Iteration time|Traceback|Error|error" | tail -60 | tee -a "$OUT/student_log.txt"
       d="$RUNS/student"; cp "$d"/curve.png "$OUT"/student_curve.png 2>/dev/null; cp "$d"/curve.json "$OUT"/student_curve.json 2>/dev/null
       cp "$(ls -t "$d"/model_*.pt | head -1)" "$OUT"/ 2>/dev/null
       [ -d "$d/exported" ] && tar -C "$d" -cf "$OUT/student_exported.tar" exported ;;

@@ -270,3 +270,21 @@ def test_graph_update_staging_matches_the_eager_update(env, capsys):
         torch.testing.assert_close(b, a, rtol=1e-5, atol=1e-6)
     for key in ("value", "surrogate", "kl", "estimator"):
         assert staged[key] == pytest.approx(eager[key], rel=1e-4, abs=1e-7)
+
+
+def test_curve_records_the_physics_counters_per_iteration(env, capsys):
+    """Each curve record carries this iteration's diverged envs, capacity-overflow and solver-limit substeps: the
+    difference of the env's running totals between records (the whole total after a resume, where they restart)."""
+    from xp_engine.learning.runner import _since_last
+
+    runner = make_runner(env)
+    runner.learn(2)
+    capsys.readouterr()
+    first, second = runner.curve[-2:]
+    for name, key in (("diverged", "diverged_envs"), ("overflow", "overflow_substeps"),
+                      ("unconverged", "unconverged_substeps")):
+        assert second[key] == second[f"{name}_total"] - first[f"{name}_total"] >= 0.0
+    assert second["unconverged_total"] == float(env.sim.solver_unconverged_count.sum())
+    assert _since_last([], "overflow_total", 5.0) == 5.0
+    assert _since_last([{"overflow_total": 3.0}], "overflow_total", 5.0) == 2.0
+    assert _since_last([{"overflow_total": 9.0}], "overflow_total", 4.0) == 4.0  # totals restarted at a resume

@@ -77,6 +77,13 @@ def check_checkpoint(ckpt: dict, expected_meta: dict, path: str = "checkpoint") 
         raise ValueError(f"{path} does not match this run: " + "; ".join(diffs))
 
 
+def _since_last(curve: list[dict], total_key: str, total: float) -> float:
+    """This iteration's count of a running total: ``total`` minus the last record's (all of it after a resume, where
+    the env's totals restart from zero, and at the first record)."""
+    prev = curve[-1].get(total_key, -1.0) if curve else -1.0
+    return total - prev if 0 <= prev <= total else total
+
+
 class ParkourRunner(OnPolicyRunner):
     """OnPolicyRunner + exact resume, data-only atomic checkpoints, ``max_minutes`` and a curve (module doc)."""
 
@@ -122,14 +129,19 @@ class ParkourRunner(OnPolicyRunner):
             rewards = list(lg.rewbuffer)
             log(**kw)
             env = self.env
-            self.curve.append({
+            record = {
                 "iteration": int(kw["it"]), "mean_reward": statistics.fmean(rewards) if rewards else float("nan"),
                 "terrain_level": float(env.terrain_levels.float().mean()),
-                "goals_reached_frac": float(env.last_goals_frac.mean()), "fell_frac": float(env.last_fell.mean()),
-                "diverged_total": (dv := float(env.diverged_total)), "diverged_envs": dv - (p if 0 <= (p := self.curve[-1].get("diverged_total", -1.0) if self.curve else -1.0) <= dv else 0.0),  # noqa: E501  per iteration (env totals restart at a resume)
-                "overflow_total": (ov := float(env.sim.overflow_count.sum())), "overflow_substeps": ov - (p if 0 <= (p := self.curve[-1].get("overflow_total", -1.0) if self.curve else -1.0) <= ov else 0.0),  # noqa: E501
-                "collect_s": float(kw["collect_time"]), "update_s": float(kw["learn_time"]),
-                "wall_s": time.perf_counter() - self._t_start + self._wall_before})
+                "goals_reached_frac": float(env.last_goals_frac.mean()), "fell_frac": float(env.last_fell.mean())}
+            counters = {"diverged": float(env.diverged_total), "overflow": float(env.sim.overflow_count.sum()),
+                        "unconverged": float(env.sim.solver_unconverged_count.sum())}
+            for name, key in (("diverged", "diverged_envs"), ("overflow", "overflow_substeps"),
+                              ("unconverged", "unconverged_substeps")):
+                record[f"{name}_total"] = counters[name]
+                record[key] = _since_last(self.curve, f"{name}_total", counters[name])
+            record.update({"collect_s": float(kw["collect_time"]), "update_s": float(kw["learn_time"]),
+                           "wall_s": time.perf_counter() - self._t_start + self._wall_before})
+            self.curve.append(record)
             if self._deadline is not None and self._past_deadline():
                 raise _Deadline()
 
