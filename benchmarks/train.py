@@ -31,6 +31,7 @@ VARIANTS = {
     "compile": {"torch_compile_mode": "default"},
     "no_obs_norm": {"obs_normalization": False},
     "two_pass": {"separate_extra_pass": True},
+    "true_velocity": {"act_with_estimate": False},
 }
 
 

@@ -288,3 +288,31 @@ def test_curve_records_the_physics_counters_per_iteration(env, capsys):
     assert _since_last([], "overflow_total", 5.0) == 5.0
     assert _since_last([{"overflow_total": 3.0}], "overflow_total", 5.0) == 2.0
     assert _since_last([{"overflow_total": 9.0}], "overflow_total", 4.0) == 4.0  # totals restarted at a resume
+
+
+@pytest.mark.parametrize("with_estimate", [True, False])
+def test_actor_velocity_is_the_estimate_or_the_true_one(env, capsys, with_estimate):
+    """``act_with_estimate``: the velocity slots of the actor's input are the estimator's output (the reference) or the
+    true priv_explicit, while acting and in the update, so the ratio before the first step stays 1 either way."""
+    runner = make_runner(env, CFG.replace(act_with_estimate=with_estimate))
+    alg = runner.alg
+    seen = {}
+    real_parts = alg.actor.latent_from_parts
+
+    def latent_from_parts(s, estimate, z_hist, z_priv):
+        out = real_parts(s, estimate, z_hist, z_priv)
+        pe, lat = s["priv_explicit"].shape[-1], (z_priv if z_hist is None else z_hist).shape[-1]
+        seen["velocity"] = out[:, -(pe + lat):-lat].detach().clone()  # [proprio | scan | priv_explicit | latent]
+        seen["true"] = s["priv_explicit"].detach().clone()
+        return out
+
+    alg.actor.latent_from_parts = latent_from_parts
+    obs = env.get_observations()
+    with torch.no_grad():
+        alg.act(obs)
+    capsys.readouterr()
+    assert alg.actor.use_estimator is with_estimate
+    if with_estimate:
+        assert not torch.equal(seen["velocity"], seen["true"])
+    else:
+        torch.testing.assert_close(seen["velocity"], seen["true"])

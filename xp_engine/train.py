@@ -59,6 +59,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--save-interval", type=int, default=None, help="iterations between checkpoints (default 100)")
     p.add_argument("--obs-normalization", choices=("on", "off"), default=None,
                    help="empirical observation normalization (default on; the reference has none)")
+    p.add_argument("--actor-velocity", choices=("estimate", "true"), default=None,
+                   help="base velocity the teacher acts on: the estimator's (default, the reference) or the true one "
+                        "(PPOCfg.act_with_estimate; the export always uses the estimator)")
     p.add_argument("--mixed-precision", action="store_true", help="bf16 autocast in the PPO update")
     p.add_argument("--graph-update", choices=("on", "off"), default=None,
                    help="replay each PPO minibatch step as a CUDA graph (default on; one GPU only: PPOCfg.graph_update)")
@@ -183,6 +186,8 @@ def _train_teacher(args: argparse.Namespace):
         ppo_cfg = ppo_cfg.replace(save_interval=args.save_interval)
     if args.obs_normalization:
         ppo_cfg = ppo_cfg.replace(obs_normalization=args.obs_normalization == "on")
+    if args.actor_velocity:
+        ppo_cfg = ppo_cfg.replace(act_with_estimate=args.actor_velocity == "estimate")
     if args.mixed_precision:
         ppo_cfg = ppo_cfg.replace(use_mixed_precision=True)
     if args.compile:

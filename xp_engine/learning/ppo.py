@@ -45,6 +45,9 @@ class PPOCfg:
     estimator_lr: float = 1.0e-4
     history_lr: float = 2.0e-4
     update_with_true_state: bool = False
+    act_with_estimate: bool = True
+    """The actor reads the estimator's base velocity while acting and in the update, as the reference; False: the
+    true velocity (the estimator still trains, and the export always uses it: a robot has no true velocity)."""
     separate_extra_pass: bool = False
     """Train estimator and history encoder in their own pass after the PPO epochs (roa.py)."""
     # speed options (measured in benchmarks/RESULTS.md)
@@ -99,6 +102,7 @@ class PPOCfg:
                           "priv_reg_coef_schedule": list(self.priv_reg_coef_schedule),
                           "dagger_update_freq": self.dagger_update_freq, "estimator_lr": self.estimator_lr,
                           "history_lr": self.history_lr, "update_with_true_state": self.update_with_true_state,
+                          "act_with_estimate": self.act_with_estimate,
                           "fused_optimizer": self.fused_optimizer, "separate_extra_pass": self.separate_extra_pass,
                           "graph_update": self.graph_update and self.torch_compile_mode is None},
             "actor": self.actor_cfg(),

@@ -47,6 +47,8 @@ class ROAPPO(PPO):
         extra_grad_clip: gradient-norm clip of the two extra updates.
         update_with_true_state: recompute the PPO log-probabilities with the true velocity and the privileged
             latent, as the reference does (the ratio is then not 1 before the first step).
+        act_with_estimate: act (and update) with the estimator's velocity, as the reference; False: with the true
+            velocity (an option to measure what the estimate costs).
         fused_optimizer: fused Adam on CUDA (a measured option).
         separate_extra_pass: train the estimator and the history encoder in a pass of their own after the PPO
             epochs (the actor's inputs then stay fixed during them) instead of in the PPO minibatch loop, as the
@@ -57,7 +59,8 @@ class ROAPPO(PPO):
 
     def __init__(self, actor, critic, storage, *, priv_reg_coef_schedule=(0.0, 0.1, 2000.0, 3000.0),
                  dagger_update_freq: int = 20, estimator_lr: float = 1e-4, history_lr: float = 2e-4,
-                 extra_grad_clip: float = 1.0, update_with_true_state: bool = False, fused_optimizer: bool = True,
+                 extra_grad_clip: float = 1.0, update_with_true_state: bool = False, act_with_estimate: bool = True,
+                 fused_optimizer: bool = True,
                  separate_extra_pass: bool = False, graph_update: bool = False, **kwargs):
         for name in ("history_encoder", "priv_encoder", "estimator", "split"):
             if not hasattr(actor, name):
@@ -74,6 +77,7 @@ class ROAPPO(PPO):
         self.dagger_update_freq = int(dagger_update_freq)
         self.extra_grad_clip = float(extra_grad_clip)
         self.update_with_true_state = bool(update_with_true_state)
+        self.act_with_estimate = bool(act_with_estimate)
         self.separate_extra_pass = bool(separate_extra_pass)
         self.counter = 0
         """ROA schedule counter: +1 per update, +1 per history-encoder update (the reference's)."""
@@ -140,7 +144,7 @@ class ROAPPO(PPO):
 
     def act(self, obs):
         self._raw_actor.hist_encoding = self.history_iteration
-        self._raw_actor.use_estimator = True
+        self._raw_actor.use_estimator = self.act_with_estimate
         return super().act(obs)
 
     # ----------------------------------------------------------------------------------- update
