@@ -49,6 +49,7 @@ for spec in "$@"; do
         $T $PY benchmarks/physics.py --num-envs 4096 --terrain parkour --steps 100 $v 2>&1 | grep '^{' ; done | tee "$OUT/physics_parkour_knobs.jsonl" ;;
     parkour_probes) $T $PY benchmarks/physics.py --num-envs 4096 --terrain parkour --steps 100 --contact-path probes --out "$OUT/physics_parkour_probes.json" 2>&1 | grep '^{' ;;
     parkour_newton) $T $PY benchmarks/physics.py --num-envs 4096 --terrain parkour --steps 100 --contact-path newton --out "$OUT/physics_parkour_newton.json" 2>&1 | grep '^{' ;;
+    probes_kernel) $T $PY benchmarks/probe_contacts.py --device cuda:0 --num-envs 4096 --out "$OUT/probe_contacts.json" 2>&1 | grep '^{\|fail' ;;
     probes_every2) $T $PY benchmarks/physics.py --num-envs 4096 --terrain parkour --steps 100 --contact-path probes --sim-arg collide_every_substeps=2 --sim-arg contact_gap_m=0.01 --out "$OUT/physics_probes_every2.json" 2>&1 | grep '^{' ;;
     probes_sizes) $T $PY benchmarks/physics.py --num-envs 1024 8192 --terrain parkour --contact-path probes --out "$OUT/physics_probes_1024_8192.json" 2>&1 | grep '^{' ;;
     falls) $T $PY benchmarks/falls_by_terrain.py --num-envs 4096 --paths newton probes --out "$OUT/falls_by_terrain.json" 2>&1 | grep '^{' ;;
