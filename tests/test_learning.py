@@ -2,6 +2,7 @@
 estimator, exact resume, and the deployable export against the PyTorch actor."""
 
 import importlib.util
+import math
 
 import pytest
 import torch
@@ -285,6 +286,10 @@ def test_curve_records_the_physics_counters_per_iteration(env, capsys):
                       ("unconverged", "unconverged_substeps")):
         assert second[key] == second[f"{name}_total"] - first[f"{name}_total"] >= 0.0
     assert second["unconverged_total"] == float(env.sim.solver_unconverged_count.sum())
+    # the update's losses, learning rate and action noise travel with the curve (curve.json is self-contained)
+    assert {"surrogate", "value", "estimator", "priv_reg"} <= set(second["losses"])
+    assert all(math.isfinite(v) for v in second["losses"].values())
+    assert second["learning_rate"] == pytest.approx(runner.alg.learning_rate) and second["action_std"] > 0.0
     assert _since_last([], "overflow_total", 5.0) == 5.0
     assert _since_last([{"overflow_total": 3.0}], "overflow_total", 5.0) == 2.0
     assert _since_last([{"overflow_total": 9.0}], "overflow_total", 4.0) == 4.0  # totals restarted at a resume

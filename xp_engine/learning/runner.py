@@ -139,6 +139,10 @@ class ParkourRunner(OnPolicyRunner):
                               ("unconverged", "unconverged_substeps")):
                 record[f"{name}_total"] = counters[name]
                 record[key] = _since_last(self.curve, f"{name}_total", counters[name])
+            record["losses"] = {k: float(v) for k, v in (kw.get("loss_dict") or {}).items()}
+            record["learning_rate"] = float(kw["learning_rate"]) if kw.get("learning_rate") is not None else None
+            std = kw.get("action_std")
+            record["action_std"] = float(std.detach().float().mean()) if torch.is_tensor(std) else None
             record.update({"collect_s": float(kw["collect_time"]), "update_s": float(kw["learn_time"]),
                            "wall_s": time.perf_counter() - self._t_start + self._wall_before})
             self.curve.append(record)
