@@ -321,3 +321,55 @@ def test_actor_velocity_is_the_estimate_or_the_true_one(env, capsys, with_estima
         assert not torch.equal(seen["velocity"], seen["true"])
     else:
         torch.testing.assert_close(seen["velocity"], seen["true"])
+
+
+def test_graph_update_falls_back_to_eager_steps_when_the_capture_fails(env, capsys, monkeypatch):
+    """A capture the driver refuses (here every CUDA-graph call raises, as a capture that hits a host sync does):
+    the update warns, finishes every minibatch eagerly with the same result as the eager update, and stays eager."""
+    import contextlib
+    import copy
+
+    from xp_engine.learning import graph_update as GU
+
+    class _Stream:
+        def wait_stream(self, other):
+            pass
+
+    @contextlib.contextmanager
+    def _refused_capture(graph):
+        raise RuntimeError("operation not permitted when stream is capturing")
+        yield
+
+    monkeypatch.setattr(torch.cuda, "Stream", _Stream)
+    monkeypatch.setattr(torch.cuda, "current_stream", lambda *a, **k: _Stream())
+    monkeypatch.setattr(torch.cuda, "stream", lambda s: contextlib.nullcontext())
+    monkeypatch.setattr(torch.cuda, "CUDAGraph", object)
+    monkeypatch.setattr(torch.cuda, "graph", _refused_capture)
+
+    runner = make_runner(env)
+    runner.learn(1)
+    capsys.readouterr()
+    alg = runner.alg
+    alg.iteration = 1  # a privileged iteration
+    alg.storage.step = CFG.num_steps_per_env
+    state = copy.deepcopy((alg.actor.state_dict(), alg.critic.state_dict(), alg.optimizer.state_dict(),
+                           alg.estimator_optimizer.state_dict(), float(alg._lr_t), alg.counter))
+    torch.manual_seed(7)
+    eager = alg.update()
+    eager_params = [p.detach().clone() for p in alg.actor.parameters()]
+    alg.actor.load_state_dict(state[0])
+    alg.critic.load_state_dict(state[1])
+    alg.optimizer.load_state_dict(state[2])
+    alg.estimator_optimizer.load_state_dict(state[3])
+    alg._lr_t = alg.optimizer.param_groups[0]["lr"] = torch.tensor(state[4])
+    alg.counter, alg.iteration = state[5], 1
+    alg.storage.step = CFG.num_steps_per_env
+    graphs = alg._graphs = GU.GraphedUpdate(alg, use_graphs=True)
+    torch.manual_seed(7)
+    with pytest.warns(RuntimeWarning, match="capture of the minibatch step failed"):
+        fallback = alg.update()
+    assert graphs.use_graphs is False and "not permitted" in graphs.failed and not graphs.graphs
+    for a, b in zip(eager_params, alg.actor.parameters()):
+        torch.testing.assert_close(b, a, rtol=1e-5, atol=1e-6)
+    for key in ("value", "surrogate", "kl", "estimator"):
+        assert fallback[key] == pytest.approx(eager[key], rel=1e-4, abs=1e-7)
