@@ -11,7 +11,7 @@ privileged) on static minibatch buffers and replays it for every minibatch:
   from the flat buffers, runs the step, and leaves its 7 logged values in a static output that is summed on the
   device;
 - the first use of each kind warms up with three eager steps on a side stream (real gradient steps on the first
-  minibatches, as the eager update would take), then captures; a capture the driver refuses falls back to the
+  minibatches, as the eager update would take), then captures; a capture that fails falls back to the
   eager step for the rest of the run, with a warning (``failed`` holds the error).
 
 Requirements met by ``ROAPPO``: no host read inside the step (learning rate and ROA coefficient are device
@@ -41,7 +41,7 @@ class GraphedUpdate:
         self.flat: dict | None = None
         self.replays = 0
         self.failed: str | None = None
-        """The capture error, where the driver refused a capture and the update fell back to eager steps."""
+        """The capture error, where a capture failed and the update fell back to eager steps."""
 
     def _stage_rollout(self) -> None:
         """Copy the rollout into persistent flat buffers (allocated on the first update)."""
@@ -103,7 +103,7 @@ class GraphedUpdate:
                 graph = torch.cuda.CUDAGraph()
                 with torch.cuda.graph(graph):
                     self.outputs[train_hist] = self._step(train_hist, set_to_none=False)
-            except RuntimeError as err:  # a capture the driver refuses: the run goes on with the eager update
+            except RuntimeError as err:  # a failed capture: the run goes on with the eager update
                 warnings.warn(f"graph_update: CUDA-graph capture of the minibatch step failed ({err}); "
                               "the update runs eagerly from here on", RuntimeWarning, stacklevel=2)
                 self.use_graphs = False
