@@ -54,6 +54,29 @@ class Timer:
         self.seconds = time.perf_counter() - self.t0
 
 
+def time_warp(fn, device, reps: int, graph: bool) -> float:
+    """Microseconds per call of ``fn`` (Warp launches), through a captured graph when ``graph``."""
+    import warp as wp
+
+    wp.synchronize_device(device)
+    if graph:
+        with wp.ScopedCapture(device=device) as capture:
+            fn()
+        wp.capture_launch(capture.graph)  # replay warm-up
+        wp.synchronize_device(device)
+        start, end = wp.Event(device, enable_timing=True), wp.Event(device, enable_timing=True)
+        wp.record_event(start)
+        for _ in range(reps):
+            wp.capture_launch(capture.graph)
+        wp.record_event(end)
+        return wp.get_event_elapsed_time(start, end) * 1e3 / reps
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        fn()
+    wp.synchronize_device(device)
+    return (time.perf_counter() - t0) * 1e6 / reps
+
+
 def write_json(records: list[dict], header: dict, out: str | None, print_records: bool = True) -> None:
     """Print one JSON line per record and write {header, records} to ``out`` when given."""
     for r in records if print_records else ():

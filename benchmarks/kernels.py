@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import sys
 import time
@@ -28,11 +29,13 @@ import numpy as np
 import torch
 import warp as wp
 
-from xp_engine.kernels.edges import compute_edge_mask
-from xp_engine.kernels.height_grid import shared_height_grid
-from xp_engine.kernels.scandots import ScandotGrid, noisy_elevation_map_noise, sample_scandots
-from xp_engine.terrain.config import default_terrain_cfg
-from xp_engine.terrain.generate import generate_terrain
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import time_warp  # noqa: E402
+from xp_engine.kernels.edges import compute_edge_mask  # noqa: E402
+from xp_engine.kernels.height_grid import shared_height_grid  # noqa: E402
+from xp_engine.kernels.scandots import ScandotGrid, noisy_elevation_map_noise, sample_scandots  # noqa: E402
+from xp_engine.terrain.config import default_terrain_cfg  # noqa: E402
+from xp_engine.terrain.generate import generate_terrain  # noqa: E402
 
 # --------------------------------------------------------------------------------------------------------------
 # torch baselines (same computation, vectorized)
@@ -91,27 +94,6 @@ def edge_mask_torch(heights: torch.Tensor, cell: float, mode: str, vertical_step
 
 # --------------------------------------------------------------------------------------------------------------
 # timing
-
-
-def time_warp(fn, device, reps: int, graph: bool) -> float:
-    """Microseconds per call of ``fn`` (Warp launches), through a captured graph when ``graph``."""
-    wp.synchronize_device(device)
-    if graph:
-        with wp.ScopedCapture(device=device) as capture:
-            fn()
-        wp.capture_launch(capture.graph)  # replay warm-up
-        wp.synchronize_device(device)
-        start, end = wp.Event(device, enable_timing=True), wp.Event(device, enable_timing=True)
-        wp.record_event(start)
-        for _ in range(reps):
-            wp.capture_launch(capture.graph)
-        wp.record_event(end)
-        return wp.get_event_elapsed_time(start, end) * 1e3 / reps
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        fn()
-    wp.synchronize_device(device)
-    return (time.perf_counter() - t0) * 1e6 / reps
 
 
 def time_torch(fn, device: torch.device, reps: int) -> float:

@@ -16,37 +16,17 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import numpy as np  # noqa: E402
 
-from _common import device_info, write_json  # noqa: E402
+from _common import device_info, time_warp, write_json  # noqa: E402
 
 
 def time_collide(pc, state, device: str, reps: int) -> float:
-    """Microseconds per ``pc.collide(state)``, through a captured graph on CUDA."""
-    import warp as wp
-
-    pc.collide(state)  # warm-up: module load
-    wp.synchronize_device(device)
-    if device.startswith("cuda"):
-        with wp.ScopedCapture(device=device) as capture:
-            pc.collide(state)
-        wp.capture_launch(capture.graph)
-        wp.synchronize_device(device)
-        start, end = wp.Event(device, enable_timing=True), wp.Event(device, enable_timing=True)
-        wp.record_event(start)
-        for _ in range(reps):
-            wp.capture_launch(capture.graph)
-        wp.record_event(end)
-        wp.synchronize_device(device)
-        return wp.get_event_elapsed_time(start, end) * 1e3 / reps
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        pc.collide(state)
-    wp.synchronize_device(device)
-    return (time.perf_counter() - t0) * 1e6 / reps
+    """Microseconds per ``pc.collide(state)``, through a captured graph on CUDA (module load excluded)."""
+    pc.collide(state)
+    return time_warp(lambda: pc.collide(state), device, reps, graph=device.startswith("cuda"))
 
 
 def main(argv=None) -> int:

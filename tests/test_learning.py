@@ -237,25 +237,17 @@ def test_actor_rejects_a_foreign_layout(env):
         build_actor(env, CFG.replace(actor_obs_groups=("scandots", "policy", "privileged")))
 
 
-def test_graph_update_staging_matches_the_eager_update(env, capsys):
-    """The CUDA-graph update's staged minibatches (flat buffers, gathered by a static index) give the same
-    parameters as the eager update from the same rollout and permutation; on the CPU the capture itself is
-    skipped (``use_graphs=False``), the rest is the code the graphs replay."""
+def _snapshot(alg) -> tuple:
+    """Everything an update changes (networks, the three optimizers, learning rate, ROA counter, iteration)."""
     import copy
 
-    from xp_engine.learning.graph_update import GraphedUpdate
+    return copy.deepcopy((alg.actor.state_dict(), alg.critic.state_dict(), alg.optimizer.state_dict(),
+                          alg.estimator_optimizer.state_dict(), alg.history_optimizer.state_dict(),
+                          float(alg._lr_t), alg.counter, alg.iteration))
 
-    runner = make_runner(env)
-    runner.learn(1)
-    capsys.readouterr()
-    alg = runner.alg
-    alg.storage.step = CFG.num_steps_per_env  # the last rollout is still in storage: update it twice
-    state = copy.deepcopy((alg.actor.state_dict(), alg.critic.state_dict(), alg.optimizer.state_dict(),
-                           alg.estimator_optimizer.state_dict(), alg.history_optimizer.state_dict(),
-                           float(alg._lr_t), alg.counter, alg.iteration))
-    torch.manual_seed(7)
-    eager = alg.update()
-    eager_params = [p.detach().clone() for p in alg.actor.parameters()]
+
+def _restore(alg, state: tuple) -> None:
+    """Put ``_snapshot``'s state back and re-open the last rollout in storage, so it can be updated again."""
     alg.actor.load_state_dict(state[0])
     alg.critic.load_state_dict(state[1])
     alg.optimizer.load_state_dict(state[2])
@@ -264,6 +256,25 @@ def test_graph_update_staging_matches_the_eager_update(env, capsys):
     alg._lr_t = alg.optimizer.param_groups[0]["lr"] = torch.tensor(state[5])
     alg.counter, alg.iteration = state[6], state[7]
     alg.storage.step = CFG.num_steps_per_env
+
+
+def test_graph_update_staging_matches_the_eager_update(env, capsys):
+    """The CUDA-graph update's staged minibatches (flat buffers, gathered by a static index) give the same
+    parameters as the eager update from the same rollout and permutation; on the CPU the capture itself is
+    skipped (``use_graphs=False``), the rest is the code the graphs replay."""
+
+    from xp_engine.learning.graph_update import GraphedUpdate
+
+    runner = make_runner(env)
+    runner.learn(1)
+    capsys.readouterr()
+    alg = runner.alg
+    alg.storage.step = CFG.num_steps_per_env  # the last rollout is still in storage: update it twice
+    state = _snapshot(alg)
+    torch.manual_seed(7)
+    eager = alg.update()
+    eager_params = [p.detach().clone() for p in alg.actor.parameters()]
+    _restore(alg, state)
     alg._graphs = GraphedUpdate(alg, use_graphs=False)
     torch.manual_seed(7)
     staged = alg.update()
@@ -327,7 +338,6 @@ def test_graph_update_falls_back_to_eager_steps_when_the_capture_fails(env, caps
     """A capture the driver refuses (here every CUDA-graph call raises, as a capture that hits a host sync does):
     the update warns, finishes every minibatch eagerly with the same result as the eager update, and stays eager."""
     import contextlib
-    import copy
 
     from xp_engine.learning import graph_update as GU
 
@@ -352,18 +362,11 @@ def test_graph_update_falls_back_to_eager_steps_when_the_capture_fails(env, caps
     alg = runner.alg
     alg.iteration = 1  # a privileged iteration
     alg.storage.step = CFG.num_steps_per_env
-    state = copy.deepcopy((alg.actor.state_dict(), alg.critic.state_dict(), alg.optimizer.state_dict(),
-                           alg.estimator_optimizer.state_dict(), float(alg._lr_t), alg.counter))
+    state = _snapshot(alg)
     torch.manual_seed(7)
     eager = alg.update()
     eager_params = [p.detach().clone() for p in alg.actor.parameters()]
-    alg.actor.load_state_dict(state[0])
-    alg.critic.load_state_dict(state[1])
-    alg.optimizer.load_state_dict(state[2])
-    alg.estimator_optimizer.load_state_dict(state[3])
-    alg._lr_t = alg.optimizer.param_groups[0]["lr"] = torch.tensor(state[4])
-    alg.counter, alg.iteration = state[5], 1
-    alg.storage.step = CFG.num_steps_per_env
+    _restore(alg, state)
     graphs = alg._graphs = GU.GraphedUpdate(alg, use_graphs=True)
     torch.manual_seed(7)
     with pytest.warns(RuntimeWarning, match="capture of the minibatch step failed"):

@@ -148,15 +148,19 @@ class ROAPPO(PPO):
         return super().act(obs)
 
     # ----------------------------------------------------------------------------------- update
+    def _begin_update(self) -> tuple[float, bool]:
+        """(ROA coefficient, whether this is a history iteration) of the update about to run; the coefficient goes
+        to its device value, and ``update_with_true_state`` switches the actor to the true velocity and latent."""
+        if self.update_with_true_state:
+            self._raw_actor.hist_encoding, self._raw_actor.use_estimator = False, False
+        coef = self.priv_reg_coef
+        self._coef_t.fill_(coef)
+        return coef, self.history_iteration
+
     def update(self) -> dict[str, float]:
         if self.separate_extra_pass:
             return self._update_two_passes()
-        actor = self._raw_actor
-        if self.update_with_true_state:
-            actor.hist_encoding, actor.use_estimator = False, False
-        coef = self.priv_reg_coef
-        train_hist = self.history_iteration
-        self._coef_t.fill_(coef)
+        coef, train_hist = self._begin_update()
         if self._graphs is not None:
             sums, num = self._graphs.run(train_hist)
         else:
@@ -260,12 +264,7 @@ class ROAPPO(PPO):
     def _update_two_passes(self) -> dict[str, float]:
         """The PPO epochs with the estimator and history encoder frozen, then their own pass over as many
         minibatches (``separate_extra_pass=True``; the actor's inputs stay fixed during the PPO epochs)."""
-        actor = self._raw_actor
-        if self.update_with_true_state:
-            actor.hist_encoding, actor.use_estimator = False, False
-        coef = self.priv_reg_coef
-        train_hist = self.history_iteration
-        self._coef_t.fill_(coef)
+        coef, train_hist = self._begin_update()
         sums, num = torch.zeros(7, device=self.device), 0
         for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
             sums += self._minibatch_step(batch.observations, batch.actions, batch.values, batch.returns,
