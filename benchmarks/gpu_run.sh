@@ -14,6 +14,7 @@
 #                                        loading is then forced (XP_ENGINE_WARP_CUDA_OUTPUT=cubin)
 #   TRAIN_ITERS, TRAIN_ARGS, KNOBS, VARIANT_TERRAIN   stage options, see the stages below
 #   TEACHER=<model_*.pt>                 the teacher the `student` stage distils and `eval_student` compares against
+#   STUDENT_ENVS, STUDENT_STEPS          the student's env count (default 1024) and window (default 120 steps)
 # `python benchmarks/summarize.py $OUT/*.json` prints the physics and env tables; benchmarks/RESULTS.md has the
 # figures measured with these stages.
 set -o pipefail
@@ -83,7 +84,7 @@ for spec in "$@"; do
         --num-envs ${EVAL_ENVS:-256} --seconds ${EVAL_SECONDS:-30} --out "$OUT/eval_teacher" --quiet 2>&1 | tail -40 ;;
     student)  # one piece of the depth-student distillation: starts it from $TEACHER, or resumes its newest checkpoint
       RUNS=${RUNS:-/tmp/xp_runs}; last=$(ls -t "$RUNS"/student/model_*.pt 2>/dev/null | head -1)
-      if [ -n "$last" ]; then a=(--resume "$last"); else a=(--teacher "${TEACHER:?TEACHER=<teacher model_*.pt>}" --log-dir "$RUNS" --run-name student); fi
+      if [ -n "$last" ]; then a=(--resume "$last"); else a=(--teacher "${TEACHER:?TEACHER=<teacher model_*.pt>}" --log-dir "$RUNS" --run-name student ${STUDENT_STEPS:+--num-steps-per-env $STUDENT_STEPS}); fi
       $T $PY -m xp_engine.train --student --task parkour_student --num-envs ${STUDENT_ENVS:-1024} --heading ${HEADING:-mts} \
         --max-minutes ${MINUTES:-8} "${a[@]}" ${TRAIN_ARGS:-} 2>&1 | grep -vE "^\s*$|Warning|CollisionPipeline|Episode_Reward" | grep -E "xp_engine|Learning iteration|terrain_level|goals_reached|fell_frac|diverged|overflow|unconverged|loss|heading|Iteration time|Traceback|Error|error" | tail -60 | tee -a "$OUT/student_log.txt"
       d="$RUNS/student"; cp "$d"/curve.png "$OUT"/student_curve.png 2>/dev/null; cp "$d"/curve.json "$OUT"/student_curve.json 2>/dev/null
@@ -91,7 +92,7 @@ for spec in "$@"; do
       [ -d "$d/exported" ] && tar -C "$d" -cf "$OUT/student_exported.tar" exported ;;
     eval_student)  # the student's export against the teacher's deployable form, same courses
       RUNS=${RUNS:-/tmp/xp_runs}
-      $T $PY -m xp_engine.evaluate --compare "teacher=${TEACHER:?TEACHER=<teacher model_*.pt>}@deploy" "student=$RUNS/student/exported/policy.pt" \
+      $T $PY -m xp_engine.evaluate --compare "privileged=${TEACHER:?TEACHER=<teacher model_*.pt>}@privileged" "deployable=$TEACHER@deploy" "student=$RUNS/student/exported/policy.pt" \
         --num-envs ${EVAL_ENVS:-256} --seconds ${EVAL_SECONDS:-30} --out "$OUT/eval_student" --quiet 2>&1 | tail -40 ;;
     distill) $T $PY benchmarks/distill.py --device cuda:0 --num-envs ${STUDENT_ENVS:-1024} --steps 120 --iterations 5 \
       --out "$OUT/distill.json" 2>&1 | grep '^{' ;;

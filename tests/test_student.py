@@ -233,18 +233,25 @@ def _student_args(tmp, teacher, *extra):
 
 def test_two_iteration_run_writes_a_checkpoint_that_resumes(teacher_ckpt, tmp_path):
     tmp = str(tmp_path)
-    assert train.main(_student_args(tmp, teacher_ckpt, "--max-iterations", "2", "--run-name", "s")) == 0
+    assert train.main(_student_args(tmp, teacher_ckpt, "--max-iterations", "2", "--run-name", "s",
+                                    "--num-steps-per-env", "5")) == 0
     run = tmp_path / "s"
     for name in ("model_1.pt", "curve.png", "curve.json", "config.json", "exported/policy.pt", "exported/policy.onnx",
                  "exported/policy_io.json"):
         assert (run / name).is_file(), name
     ck = torch.load(run / "model_1.pt", weights_only=True)
     assert ck["iter"] == 1 and ck["meta"]["kind"] == "depth_student" and len(ck["curve"]) == 2
+    assert ck["meta"]["num_steps_per_env"] == 5  # the window the run trained with
+    # a resume with another window is refused (exact resume), one without the flag keeps the run's window
+    assert train.main(["--student", "--resume", str(run / "model_1.pt"), "--task", "smoke_student", "--num-envs", "2",
+                       "--device", "cpu", "--max-iterations", "1", "--log-dir", tmp, "--num-steps-per-env",
+                       "10"]) == 2
+    assert not (run / "model_2.pt").exists()
     assert {"action_loss", "heading_error", "goals_reached_frac"} <= set(ck["curve"][-1])
     assert train.main(["--student", "--resume", str(run / "model_1.pt"), "--task", "smoke_student", "--num-envs", "2",
                        "--device", "cpu", "--max-iterations", "1", "--log-dir", tmp, "--no-export"]) == 0
     ck2 = torch.load(run / "model_2.pt", weights_only=True)
-    assert ck2["iter"] == 2 and len(ck2["curve"]) == 3
+    assert ck2["iter"] == 2 and len(ck2["curve"]) == 3 and ck2["meta"]["num_steps_per_env"] == 5
     assert torch.equal(ck2["teacher_state_dict"]["mlp.0.weight"], ck["teacher_state_dict"]["mlp.0.weight"])
     # the exported student plays (its recurrent state carried by the loader) and writes a depth strip
     from xp_engine import play as play_cli

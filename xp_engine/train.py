@@ -57,6 +57,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--resume", default=None, metavar="CKPT",
                    help="checkpoint to continue from (model_<it>.pt); without --run-name the run goes on in its folder")
     p.add_argument("--save-interval", type=int, default=None, help="iterations between checkpoints (default 100)")
+    p.add_argument("--num-steps-per-env", type=int, default=None, metavar="STEPS",
+                   help="env steps per iteration (teacher: PPO's rollout, default 24; --student: the BPTT window, "
+                        "default 120 on CUDA; a resumed student keeps its checkpoint's)")
     p.add_argument("--obs-normalization", choices=("on", "off"), default=None,
                    help="empirical observation normalization (default on; the reference has none)")
     p.add_argument("--actor-velocity", choices=("estimate", "true"), default=None,
@@ -111,6 +114,9 @@ def check_run_args(args: argparse.Namespace, num_envs: int, iters: int) -> str |
         return f"--max-minutes must be > 0, got {args.max_minutes}"
     if args.save_interval is not None and args.save_interval < 1:
         return f"--save-interval must be >= 1 (iterations between checkpoints), got {args.save_interval}"
+    steps = getattr(args, "num_steps_per_env", None)
+    if steps is not None and steps < 1:
+        return f"--num-steps-per-env must be >= 1 (env steps per iteration), got {steps}"
     return None
 
 
@@ -184,6 +190,8 @@ def _train_teacher(args: argparse.Namespace):
         ppo_cfg = ppo_cfg.replace(actor_obs_groups=("policy", "privileged"))
     if args.save_interval:
         ppo_cfg = ppo_cfg.replace(save_interval=args.save_interval)
+    if args.num_steps_per_env:
+        ppo_cfg = ppo_cfg.replace(num_steps_per_env=args.num_steps_per_env)
     if args.obs_normalization:
         ppo_cfg = ppo_cfg.replace(obs_normalization=args.obs_normalization == "on")
     if args.actor_velocity:

@@ -235,7 +235,8 @@ def student_meta(obs_layout: dict, cfg: StudentCfg, task: str, teacher_task: str
                                                          for k, v in obs_layout.items()},
             "student_obs_groups": list(STUDENT_OBS_GROUPS), "teacher_obs_groups": list(TEACHER_OBS_GROUPS),
             "actor_hidden_dims": list(cfg.teacher.actor_hidden_dims),
-            "teacher_obs_normalization": bool(cfg.teacher.obs_normalization), "num_actions": 12}
+            "teacher_obs_normalization": bool(cfg.teacher.obs_normalization), "num_actions": 12,
+            "num_steps_per_env": int(cfg.num_steps_per_env)}
 
 
 def read_student_checkpoint(path: str, map_location: str | None = "cpu") -> dict:
