@@ -90,9 +90,9 @@ for spec in "$@"; do
       d="$RUNS/student"; cp "$d"/curve.png "$OUT"/student_curve.png 2>/dev/null; cp "$d"/curve.json "$OUT"/student_curve.json 2>/dev/null
       cp "$(ls -t "$d"/model_*.pt | head -1)" "$OUT"/ 2>/dev/null
       [ -d "$d/exported" ] && tar -C "$d" -cf "$OUT/student_exported.tar" exported ;;
-    eval_student)  # the student's export against the teacher's deployable form, same courses
+    eval_student)  # the student's export against the teacher as trained (EVAL_DEPLOY=1: and deployed), same courses
       RUNS=${RUNS:-/tmp/xp_runs}
-      $T $PY -m xp_engine.evaluate --compare "privileged=${TEACHER:?TEACHER=<teacher model_*.pt>}@privileged" "deployable=$TEACHER@deploy" "student=$RUNS/student/exported/policy.pt" \
+      $T $PY -m xp_engine.evaluate --compare "privileged=${TEACHER:?TEACHER=<teacher model_*.pt>}@privileged" ${EVAL_DEPLOY:+"deployable=$TEACHER@deploy"} "student=$RUNS/student/exported/policy.pt" \
         --num-envs ${EVAL_ENVS:-256} --seconds ${EVAL_SECONDS:-30} --out "$OUT/eval_student" --quiet 2>&1 | tail -40 ;;
     distill) $T $PY benchmarks/distill.py --device cuda:0 --num-envs ${STUDENT_ENVS:-1024} --steps 120 --iterations 5 \
       --out "$OUT/distill.json" 2>&1 | grep '^{' ;;
