@@ -6,6 +6,7 @@ a robot counts as fallen from the first step its trunk is less than 0.15 m above
 tilted more than 60 degrees. Two contact paths that model the same physics give about the same counts.
 
     python benchmarks/falls_by_terrain.py --device cpu --num-envs 256 --paths newton probes --colliders all feet
+    python benchmarks/falls_by_terrain.py --device cpu --paths probes --sim-arg terrain_walls=false   # ramps
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from _common import device_info, run_cases  # noqa: E402
+from physics import _key_value  # noqa: E402
 
 
 def run_case(args, path: str, colliders: str) -> dict:
@@ -34,8 +36,8 @@ def run_case(args, path: str, colliders: str) -> dict:
     terrain = generate_terrain(default_terrain_cfg())
     n = args.num_envs
     spawn = spawn_on_map(terrain, n, np.random.default_rng(args.seed), clear=False)
-    core = PhysicsCore(SimCfg(num_envs=n, device=args.device, contact_path=path, terrain_colliders=colliders),
-                       terrain=terrain, spawn_xyz_m=spawn)
+    core = PhysicsCore(SimCfg(num_envs=n, device=args.device, contact_path=path, terrain_colliders=colliders,
+                              **dict(args.sim_arg)), terrain=terrain, spawn_xyz_m=spawn)
     length, width = terrain.sub_size_m
     x0, y0 = terrain.origin_xy_m[0] + terrain.border_m, terrain.origin_xy_m[1] + terrain.border_m
     rows = np.clip(((spawn[:, 0] - x0) // length).astype(int), 0, terrain.num_rows - 1)
@@ -53,7 +55,8 @@ def run_case(args, path: str, colliders: str) -> dict:
     fell_np = fell.cpu().numpy()
     by_type = {TerrainType(int(t)).name.lower(): {"fell": int(fell_np[types == t].sum()), "robots": int((types == t).sum())}
                for t in np.unique(types)}
-    return {"bench": "falls_by_terrain", "contact_path": path, "colliders": colliders, "num_envs": n,
+    return {"bench": "falls_by_terrain", "contact_path": path, "colliders": colliders,
+            "terrain_walls": bool(core.cfg.terrain_walls), "sim_args": dict(args.sim_arg), "num_envs": n,
             "seconds_simulated": args.steps * core.cfg.policy_dt_s, "seed": args.seed, "fell_total": int(fell_np.sum()),
             "by_terrain": by_type}
 
@@ -66,6 +69,8 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--paths", nargs="+", default=["newton", "probes"], choices=["mujoco", "newton", "probes"])
     p.add_argument("--colliders", nargs="+", default=["all"], choices=["all", "feet_trunk", "feet"])
+    p.add_argument("--sim-arg", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+                   help="SimCfg override, VALUE as JSON (e.g. terrain_walls=false: the probes see ramps)")
     p.add_argument("--out", default=None)
     args = p.parse_args()
     from xp_engine.sim.physics import resolve_device
