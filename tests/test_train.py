@@ -82,7 +82,7 @@ def test_resume_without_run_name_goes_on_in_the_same_folder(run_dir, tmp_path):
     (["--num-envs", "0"], "--num-envs"), (["--max-iterations", "0"], "--max-iterations"),
     (["--resume", "/no/such.pt"], "does not exist"), (["--device", "tpu"], "--device"),
     (["--save-interval", "0"], "--save-interval"), (["--save-interval", "-3"], "--save-interval"),
-    (["--max-minutes", "0"], "--max-minutes")])
+    (["--max-minutes", "0"], "--max-minutes"), (["--num-steps-per-env", "0"], "--num-steps-per-env")])
 def test_train_bad_arguments_exit_2(bad, msg, tmp_path, capsys):
     assert train_cli.main([*ARGS, "--log-dir", str(tmp_path / "logs"), *bad]) == 2
     err = capsys.readouterr().err
@@ -117,6 +117,15 @@ def test_existing_run_name_and_unwritable_log_dir_are_refused(run_dir, tmp_path,
     blocker.write_text("not a folder")
     assert train_cli.main([*ARGS, "--log-dir", str(blocker / "logs")]) == 2
     assert "--log-dir" in capsys.readouterr().err
+
+
+def test_num_steps_per_env_sets_the_rollout_length(tmp_path):
+    rc, runner = train_cli.run_training(train_cli.parse_args(
+        [*ARGS, "--max-iterations", "1", "--log-dir", str(tmp_path), "--run-name", "short", "--num-steps-per-env", "3",
+         "--no-export"]))
+    assert rc == 0 and runner.alg.storage.num_transitions_per_env == 3  # the rollout PPO stored
+    cfg = json.loads((tmp_path / "short" / "config.json").read_text())
+    assert cfg["ppo"]["num_steps_per_env"] == 3
 
 
 def test_a_crashed_runs_temp_files_are_removed_at_the_next_start(tmp_path):
