@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import platform
 import time
@@ -134,3 +135,15 @@ class FallReset:
         self.core.reset_mask.copy_(fallen)
         self.core.reset()
         self.count += fallen.sum()
+
+
+def key_value_arg(text: str) -> tuple[str, object]:
+    """argparse type of the ``--sim-arg`` / ``--collision-arg`` overrides: ``KEY=VALUE``, VALUE parsed as JSON where
+    it is JSON (``false``, ``2000000``), else kept as a string."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (VALUE as JSON, e.g. reduce_contacts=false), got {text!r}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value

@@ -19,8 +19,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from _common import device_info, run_cases  # noqa: E402
-from physics import _key_value  # noqa: E402
+from _common import device_info, key_value_arg, run_cases  # noqa: E402
 
 
 def run_case(args, path: str, colliders: str) -> dict:
@@ -70,7 +69,7 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--paths", nargs="+", default=["newton", "probes"], choices=["mujoco", "newton", "probes"])
     p.add_argument("--colliders", nargs="+", default=["all"], choices=["all", "feet_trunk", "feet"])
-    p.add_argument("--sim-arg", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+    p.add_argument("--sim-arg", type=key_value_arg, action="append", default=[], metavar="KEY=VALUE",
                    help="SimCfg override, VALUE as JSON (e.g. terrain_walls=false: the probes see ramps)")
     p.add_argument("--out", default=None)
     args = p.parse_args()

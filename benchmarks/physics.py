@@ -25,7 +25,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from _common import FallReset, Timer, device_info, run_cases  # noqa: E402
+from _common import FallReset, Timer, device_info, key_value_arg, run_cases  # noqa: E402
 
 
 CLEAR_FOOTPRINT_RANGE_M = 0.12
@@ -142,18 +142,6 @@ def run_case(args, n: int, terrain_kind: str) -> dict:
     return rec
 
 
-def _key_value(text: str) -> tuple[str, object]:
-    import json
-
-    key, sep, value = text.partition("=")
-    if not sep or not key:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (VALUE as JSON, e.g. reduce_contacts=false), got {text!r}")
-    try:
-        return key, json.loads(value)
-    except json.JSONDecodeError:
-        return key, value
-
-
 def main() -> None:
     from xp_engine.sim.config import CONTACT_PATHS
 
@@ -176,9 +164,9 @@ def main() -> None:
                         "bare cell height of any point along the courses (onto hurdle edges, into gap pits)")
     p.add_argument("--reset-fallen", action=argparse.BooleanOptionalAction, default=True,
                    help="put fallen robots back on their spawn pose inside the timed loop (default on)")
-    p.add_argument("--collision-arg", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+    p.add_argument("--collision-arg", type=key_value_arg, action="append", default=[], metavar="KEY=VALUE",
                    help="extra newton.CollisionPipeline argument (SimCfg.collision_args), VALUE as JSON, repeatable")
-    p.add_argument("--sim-arg", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+    p.add_argument("--sim-arg", type=key_value_arg, action="append", default=[], metavar="KEY=VALUE",
                    help="another SimCfg field, VALUE as JSON (e.g. cylinders_as_capsules=false), repeatable")
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--warmup", type=int, default=20)

@@ -10,8 +10,7 @@ import pytest
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from _common import FallReset  # noqa: E402
-from physics import _key_value  # noqa: E402
+from _common import FallReset, key_value_arg  # noqa: E402
 
 from xp_engine.sim import SimCfg  # noqa: E402
 from xp_engine.sim.physics import PhysicsCore  # noqa: E402
@@ -51,11 +50,11 @@ def test_fall_reset_catches_non_finite_state():
 
 
 def test_key_value_arguments():
-    assert _key_value("reduce_contacts=false") == ("reduce_contacts", False)
-    assert _key_value("max_triangle_pairs=2000000") == ("max_triangle_pairs", 2_000_000)
-    assert _key_value("broad_phase=sap") == ("broad_phase", "sap")
+    assert key_value_arg("reduce_contacts=false") == ("reduce_contacts", False)
+    assert key_value_arg("max_triangle_pairs=2000000") == ("max_triangle_pairs", 2_000_000)
+    assert key_value_arg("broad_phase=sap") == ("broad_phase", "sap")
     with pytest.raises(argparse.ArgumentTypeError, match="KEY=VALUE"):
-        _key_value("reduce_contacts")
+        key_value_arg("reduce_contacts")
 
 
 def _course_map(period_m: float = 3.0, pits: bool = True, first_m: float = 1.0) -> TerrainMap:

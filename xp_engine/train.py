@@ -114,9 +114,8 @@ def check_run_args(args: argparse.Namespace, num_envs: int, iters: int) -> str |
         return f"--max-minutes must be > 0, got {args.max_minutes}"
     if args.save_interval is not None and args.save_interval < 1:
         return f"--save-interval must be >= 1 (iterations between checkpoints), got {args.save_interval}"
-    steps = getattr(args, "num_steps_per_env", None)
-    if steps is not None and steps < 1:
-        return f"--num-steps-per-env must be >= 1 (env steps per iteration), got {steps}"
+    if args.num_steps_per_env is not None and args.num_steps_per_env < 1:
+        return f"--num-steps-per-env must be >= 1 (env steps per iteration), got {args.num_steps_per_env}"
     return None
 
 

@@ -161,14 +161,15 @@ def run_student(args) -> int:
         cfg = cfg.replace(save_interval=args.save_interval)
     if not cuda:
         cfg = cfg.replace(num_steps_per_env=10)  # 2 frames per iteration: CPU smoke runs
-    if getattr(args, "num_steps_per_env", None):
-        cfg = cfg.replace(num_steps_per_env=args.num_steps_per_env)
+    window = args.num_steps_per_env
+    if window:
+        cfg = cfg.replace(num_steps_per_env=window)
     if args.resume:
         try:
             ck = read_student_checkpoint(args.resume)
             tnorm = bool(ck["meta"].get("teacher_obs_normalization", True))
             cfg = cfg.replace(teacher=ppo_cfg.replace(obs_normalization=tnorm))
-            if not getattr(args, "num_steps_per_env", None) and "num_steps_per_env" in ck["meta"]:
+            if not window and "num_steps_per_env" in ck["meta"]:
                 cfg = cfg.replace(num_steps_per_env=int(ck["meta"]["num_steps_per_env"]))  # the run's own window
             check_student_checkpoint(ck, student_meta(layout, cfg, task, teacher_task), args.resume)
         except ValueError as err:
