@@ -14,6 +14,7 @@
 #                                        loading is then forced (XP_ENGINE_WARP_CUDA_OUTPUT=cubin)
 #   TRAIN_ITERS, TRAIN_ARGS, KNOBS, VARIANT_TERRAIN   stage options, see the stages below
 #   TEACHER=<model_*.pt>                 the teacher the `student` stage distils and `eval_student` compares against
+#   EVAL_TEACHER=0, EVAL_DEPLOY=1        `eval_student` without the teacher's row, with the deployed teacher's row
 #   STUDENT_ENVS, STUDENT_STEPS          the student's env count (default 1024) and window (default 120 steps)
 # `python benchmarks/summarize.py $OUT/*.json` prints the physics and env tables; benchmarks/RESULTS.md has the
 # figures measured with these stages.
@@ -90,9 +91,12 @@ for spec in "$@"; do
       d="$RUNS/student"; cp "$d"/curve.png "$OUT"/student_curve.png 2>/dev/null; cp "$d"/curve.json "$OUT"/student_curve.json 2>/dev/null
       cp "$(ls -t "$d"/model_*.pt | head -1)" "$OUT"/ 2>/dev/null
       [ -d "$d/exported" ] && tar -C "$d" -cf "$OUT/student_exported.tar" exported ;;
-    eval_student)  # the student's export against the teacher as trained (EVAL_DEPLOY=1: and deployed), same courses
-      RUNS=${RUNS:-/tmp/xp_runs}
-      $T $PY -m xp_engine.evaluate --compare "privileged=${TEACHER:?TEACHER=<teacher model_*.pt>}@privileged" ${EVAL_DEPLOY:+"deployable=$TEACHER@deploy"} "student=$RUNS/student/exported/policy.pt" \
+    eval_student)  # the student's export against the teacher as trained (EVAL_DEPLOY=1: and deployed; EVAL_TEACHER=0:
+      # the student alone, to set beside an earlier teacher evaluation of the same seed), same courses
+      RUNS=${RUNS:-/tmp/xp_runs}; rows=()
+      [ "${EVAL_TEACHER:-1}" != 0 ] && rows+=("privileged=${TEACHER:?TEACHER=<teacher model_*.pt>}@privileged")
+      [ -n "${EVAL_DEPLOY:-}" ] && rows+=("deployable=${TEACHER:?TEACHER=<teacher model_*.pt>}@deploy")
+      $T $PY -m xp_engine.evaluate --compare "${rows[@]}" "student=$RUNS/student/exported/policy.pt" \
         --num-envs ${EVAL_ENVS:-256} --seconds ${EVAL_SECONDS:-30} --out "$OUT/eval_student" --quiet 2>&1 | tail -40 ;;
     distill) $T $PY benchmarks/distill.py --device cuda:0 --num-envs ${STUDENT_ENVS:-1024} --steps 120 --iterations 5 \
       --out "$OUT/distill.json" 2>&1 | grep '^{' ;;
