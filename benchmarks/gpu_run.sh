@@ -94,8 +94,9 @@ for spec in "$@"; do
     eval_student)  # the student's export against the teacher as trained (EVAL_DEPLOY=1: and deployed; EVAL_TEACHER=0:
       # the student alone, to set beside an earlier teacher evaluation of the same seed), same courses
       RUNS=${RUNS:-/tmp/xp_runs}; rows=()
-      [ "${EVAL_TEACHER:-1}" != 0 ] && rows+=("privileged=${TEACHER:?TEACHER=<teacher model_*.pt>}@privileged")
-      [ -n "${EVAL_DEPLOY:-}" ] && rows+=("deployable=${TEACHER:?TEACHER=<teacher model_*.pt>}@deploy")
+      if [ "${EVAL_TEACHER:-1}" != 0 ] || [ -n "${EVAL_DEPLOY:-}" ]; then : "${TEACHER:?TEACHER=<teacher model_*.pt>}"; fi
+      [ "${EVAL_TEACHER:-1}" != 0 ] && rows+=("privileged=$TEACHER@privileged")
+      [ -n "${EVAL_DEPLOY:-}" ] && rows+=("deployable=$TEACHER@deploy")
       $T $PY -m xp_engine.evaluate --compare "${rows[@]}" "student=$RUNS/student/exported/policy.pt" \
         --num-envs ${EVAL_ENVS:-256} --seconds ${EVAL_SECONDS:-30} --out "$OUT/eval_student" --quiet 2>&1 | tail -40 ;;
     distill) $T $PY benchmarks/distill.py --device cuda:0 --num-envs ${STUDENT_ENVS:-1024} --steps 120 --iterations 5 \
