@@ -3,12 +3,13 @@ GPU paths load, for one GPU architecture, into a Warp kernel cache folder that a
 ``WARP_CACHE_PATH`` (cold start without the NVRTC compile of each module).
 
     python tools/prebuild_cuda_cache.py --out /tmp/cuda_cache --arch 90       # sm_90: H100 / H200
-    tar -cJf cuda_cache.tar.xz -C /tmp/cuda_cache .                           # ~5 MiB of CUBIN
+    tar -cJf cuda_cache.tar.xz --exclude='*.cu' --exclude='*.cpp' --exclude='*.o' -C /tmp/cuda_cache .
 
 On the GPU machine: extract it into ``$WARP_CACHE_PATH`` and set ``XP_ENGINE_WARP_CUDA_OUTPUT=cubin`` (Warp
 otherwise prefers PTX for sm_75 when the driver is newer than its bundled NVRTC, and would not look for these
 files); ``XP_ENGINE_WARP_CACHE_TARBALL=cuda_cache.tar.xz bash benchmarks/gpu_run.sh ...`` does both. On 2 CPU
-cores the prebuild takes tens of minutes (run it in the background). Measured on an H100 (benchmarks/RESULTS.md,
+cores the prebuild takes about an hour (205 modules, 60 MiB of CUBIN, 13 MiB as .tar.xz without the
+CUDA sources and CPU objects; run it in the background). Measured on an H100 (benchmarks/RESULTS.md,
 cold start): the CUDA-only specializations of Newton and mujoco_warp miss this cache, so most of the cold start is
 still compilation; the ``cachepack`` stage of ``benchmarks/gpu_run.sh`` packs a cache compiled on the GPU instead.
 
