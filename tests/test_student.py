@@ -267,6 +267,10 @@ def _one_line_error(capsys, rc, needle):
     assert rc == 2 and len(err) == 1 and err[0].startswith("error:") and needle in err[0], err
 
 
+class _Pickled:
+    """A Python object, which a data-only checkpoint must not carry."""
+
+
 def test_bad_inputs(teacher_ckpt, tmp_path, capsys, monkeypatch):
     tmp = str(tmp_path)
     _one_line_error(capsys, train.main(_student_args(tmp, str(tmp_path / "missing.pt"))), "does not exist")
@@ -284,6 +288,13 @@ def test_bad_inputs(teacher_ckpt, tmp_path, capsys, monkeypatch):
     # a teacher checkpoint passed as a student one
     _one_line_error(capsys, train.main(["--student", "--resume", teacher_ckpt, "--device", "cpu", "--log-dir", tmp]),
                     "depth-student")
+    # a student resume file that is pickled or truncated
+    torch.save({"meta": {"kind": "x"}, "payload": _Pickled()}, tmp_path / "pickled.pt")
+    _one_line_error(capsys, train.main(["--student", "--resume", str(tmp_path / "pickled.pt"), "--device", "cpu",
+                                        "--log-dir", tmp]), "pickled")
+    (tmp_path / "trunc.pt").write_bytes(open(teacher_ckpt, "rb").read()[:200])
+    _one_line_error(capsys, train.main(["--student", "--resume", str(tmp_path / "trunc.pt"), "--device", "cpu",
+                                        "--log-dir", tmp]), "cannot be read")
     # a depth resolution the backbone is not built for
     def wrong_depth(num_envs=4, device=None):
         cfg = E.smoke_student(num_envs, device)

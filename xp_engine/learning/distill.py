@@ -24,8 +24,6 @@ also has no group of that name, but a silent fallback to a same-named group woul
 from __future__ import annotations
 
 import dataclasses
-import os
-import pickle
 import statistics
 from dataclasses import dataclass
 
@@ -33,7 +31,7 @@ import torch
 from rsl_rl.algorithms import Distillation
 from torch import nn
 
-from xp_engine.learning.ppo import PPOCfg
+from xp_engine.learning.ppo import PPOCfg, load_torch_data
 from xp_engine.learning.runner import CHECKPOINT_FORMAT, ROBOT, ParkourRunner
 from xp_engine.learning.student import HEADING_COLS, HEADING_MODES, STUDENT_OBS_GROUPS
 
@@ -242,18 +240,7 @@ def student_meta(obs_layout: dict, cfg: StudentCfg, task: str, teacher_task: str
 def read_student_checkpoint(path: str, map_location: str | None = "cpu") -> dict:
     """Load a student checkpoint as data; ValueError, naming the file, when it is missing, unreadable, pickled,
     or not a depth-student checkpoint."""
-    if not os.path.isfile(path):
-        raise ValueError(f"checkpoint {path!r} does not exist")
-    if os.path.getsize(path) == 0:
-        raise ValueError(f"checkpoint {path!r} is empty")
-    try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=True)
-    except pickle.UnpicklingError as err:
-        raise ValueError(f"checkpoint {path!r} carries pickled Python objects, which are not loaded: "
-                         f"{str(err).splitlines()[0]}") from None
-    except (RuntimeError, EOFError, OSError, ValueError) as err:
-        raise ValueError(f"checkpoint {path!r} cannot be read (truncated or not a torch checkpoint): "
-                         f"{str(err).splitlines()[0] if str(err) else type(err).__name__}") from None
+    ckpt = load_torch_data(path, map_location)
     if not isinstance(ckpt, dict) or ckpt.get("meta", {}).get("kind") != STUDENT_KIND \
             or "student_state_dict" not in ckpt:
         raise ValueError(f"checkpoint {path!r} is not an xp_engine depth-student checkpoint")

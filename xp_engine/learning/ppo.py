@@ -1,9 +1,10 @@
-"""The teacher's learning config (``PPOCfg``) and atomic file writes."""
+"""The teacher's learning config (``PPOCfg``), atomic checkpoint writes and data-only checkpoint reads."""
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import pickle
 import tempfile
 from dataclasses import dataclass
 
@@ -133,3 +134,20 @@ def atomic_write(path: str, write, suffix: str = "") -> None:
 def atomic_torch_save(obj, path: str) -> None:
     """torch.save through ``atomic_write``."""
     atomic_write(path, lambda tmp: torch.save(obj, tmp), suffix=".pt")
+
+
+def load_torch_data(path: str, map_location: str | None = "cpu"):
+    """``torch.load(path, weights_only=True)``; ValueError, naming the file, when it is missing, empty, truncated,
+    not a torch file, or carries pickled Python objects (checkpoints are data: tensors, numbers, strings)."""
+    if not os.path.isfile(path):
+        raise ValueError(f"checkpoint {path!r} does not exist")
+    if os.path.getsize(path) == 0:
+        raise ValueError(f"checkpoint {path!r} is empty")
+    try:
+        return torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as err:
+        raise ValueError(f"checkpoint {path!r} carries pickled Python objects, which are not loaded (checkpoints are "
+                         f"data: tensors, numbers, strings): {str(err).splitlines()[0]}") from None
+    except (RuntimeError, EOFError, OSError, ValueError) as err:
+        raise ValueError(f"checkpoint {path!r} cannot be read (truncated or not a torch checkpoint): "
+                         f"{str(err).splitlines()[0] if str(err) else type(err).__name__}") from None

@@ -17,14 +17,13 @@ What ``ParkourRunner`` adds to rsl-rl 5.5.1's runner (its rollout loop, storage 
 from __future__ import annotations
 
 import os
-import pickle
 import statistics
 import time
 
 import torch
 from rsl_rl.runners import OnPolicyRunner
 
-from xp_engine.learning.ppo import PPOCfg, atomic_torch_save
+from xp_engine.learning.ppo import PPOCfg, atomic_torch_save, load_torch_data
 
 CHECKPOINT_FORMAT = 2
 ROBOT = "unitree_a1"
@@ -46,18 +45,7 @@ def checkpoint_meta(obs_layout: dict[str, int], ppo_cfg: PPOCfg, task: str) -> d
 def read_checkpoint(path: str, map_location: str | None = "cpu") -> dict:
     """Load a checkpoint as data (``weights_only=True``). ValueError, naming the file, when it is missing, empty,
     truncated, not a torch file, carries pickled objects, or is not an xp_engine teacher checkpoint."""
-    if not os.path.isfile(path):
-        raise ValueError(f"checkpoint {path!r} does not exist")
-    if os.path.getsize(path) == 0:
-        raise ValueError(f"checkpoint {path!r} is empty")
-    try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=True)
-    except pickle.UnpicklingError as err:
-        raise ValueError(f"checkpoint {path!r} carries pickled Python objects, which are not loaded (checkpoints are "
-                         f"data: tensors, numbers, strings): {str(err).splitlines()[0]}") from None
-    except (RuntimeError, EOFError, OSError, ValueError) as err:
-        raise ValueError(f"checkpoint {path!r} cannot be read (truncated or not a torch checkpoint): "
-                         f"{str(err).splitlines()[0] if str(err) else type(err).__name__}") from None
+    ckpt = load_torch_data(path, map_location)
     if not isinstance(ckpt, dict) or "meta" not in ckpt or "actor_state_dict" not in ckpt:
         keys = sorted(ckpt)[:8] if isinstance(ckpt, dict) else type(ckpt).__name__
         raise ValueError(f"checkpoint {path!r} is not an xp_engine teacher checkpoint (no 'meta'/'actor_state_dict'; "
