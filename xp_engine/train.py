@@ -119,6 +119,24 @@ def check_run_args(args: argparse.Namespace, num_envs: int, iters: int) -> str |
     return None
 
 
+def run_folder(args: argparse.Namespace, default_name: str, check_new: bool = True) -> tuple[str | None, str | None]:
+    """``(log_dir, None)`` for this run's folder (teacher and student CLIs), or ``(None, message)``.
+
+    ``--resume`` without ``--run-name`` continues in the checkpoint's folder; otherwise the folder is
+    ``--log-dir/(--run-name or default_name)`` and, with ``check_new``, must not exist yet.
+    """
+    name = args.run_name
+    if name is not None and (not name or os.sep in name or name in (".", "..")):
+        return None, f"--run-name must be a plain folder name, got {name!r}"
+    if name is None and args.resume:
+        return os.path.dirname(os.path.abspath(args.resume)), None
+    log_dir = os.path.join(args.log_dir, name or default_name)
+    if check_new and os.path.exists(log_dir):
+        return None, (f"--run-name: run folder {log_dir!r} exists already; pick another name, or --resume one of "
+                      "its checkpoints to continue it")
+    return log_dir, None
+
+
 def expected_obs_layout(env_cfg) -> dict[str, int]:
     """The observation groups' widths of ``env_cfg``'s env, without building it."""
     from xp_engine.task import observations as O
@@ -209,16 +227,9 @@ def _train_teacher(args: argparse.Namespace):
             check_checkpoint(read_checkpoint(args.resume), meta, args.resume)
         except ValueError as err:
             return _fail(f"--resume: {err}")
-    if args.run_name is not None and (not args.run_name or os.sep in args.run_name or args.run_name in (".", "..")):
-        return _fail(f"--run-name must be a plain folder name, got {args.run_name!r}")
-    if args.run_name is None and args.resume:
-        log_dir = os.path.dirname(os.path.abspath(args.resume))
-    else:
-        run = args.run_name or time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{task}"
-        log_dir = os.path.join(args.log_dir, run)
-        if rank == 0 and os.path.exists(log_dir):
-            return _fail(f"--run-name: run folder {log_dir!r} exists already; pick another name, or --resume one of "
-                         "its checkpoints to continue it")
+    log_dir, bad = run_folder(args, time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{task}", check_new=rank == 0)
+    if bad:
+        return _fail(bad)
     removed = sweep_stale_files(args.log_dir) if rank == 0 else 0
     if removed:
         print(f"[xp_engine.train] removed {removed} temp file(s) a crashed run left in {args.log_dir}")

@@ -122,7 +122,7 @@ def run_student(args) -> int:
     from xp_engine.learning.ppo import PPOCfg
     from xp_engine.learning.runner import check_checkpoint, checkpoint_meta, read_checkpoint
     from xp_engine.learning.student import DEPTH_SHAPE
-    from xp_engine.train import _json_default, _writable_dir, expected_obs_layout, sweep_stale_files
+    from xp_engine.train import _json_default, _writable_dir, expected_obs_layout, run_folder, sweep_stale_files
 
     why = _writable_dir(args.log_dir)
     if why:
@@ -176,16 +176,9 @@ def run_student(args) -> int:
             return _fail(f"--resume: {err}")
         del ck
     meta = student_meta(layout, cfg, task, teacher_task)
-    if args.run_name is not None and (not args.run_name or os.sep in args.run_name or args.run_name in (".", "..")):
-        return _fail(f"--run-name must be a plain folder name, got {args.run_name!r}")
-    if args.run_name is None and args.resume:
-        log_dir = os.path.dirname(os.path.abspath(args.resume))
-    else:
-        run = args.run_name or time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{task}_{heading}"
-        log_dir = os.path.join(args.log_dir, run)
-        if os.path.exists(log_dir):
-            return _fail(f"--run-name: run folder {log_dir!r} exists already; pick another name, or --resume one of "
-                         "its checkpoints to continue it")
+    log_dir, bad = run_folder(args, time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{task}_{heading}")
+    if bad:
+        return _fail(bad)
     sweep_stale_files(args.log_dir)
 
     import torch
