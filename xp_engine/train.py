@@ -119,18 +119,18 @@ def check_run_args(args: argparse.Namespace, num_envs: int, iters: int) -> str |
     return None
 
 
-def run_folder(args: argparse.Namespace, default_name: str, check_new: bool = True) -> tuple[str | None, str | None]:
+def run_folder(args: argparse.Namespace, name_suffix: str, check_new: bool = True) -> tuple[str | None, str | None]:
     """``(log_dir, None)`` for this run's folder (teacher and student CLIs), or ``(None, message)``.
 
     ``--resume`` without ``--run-name`` continues in the checkpoint's folder; otherwise the folder is
-    ``--log-dir/(--run-name or default_name)`` and, with ``check_new``, must not exist yet.
+    ``--log-dir/(--run-name or <local time>_<name_suffix>)`` and, with ``check_new``, must not exist yet.
     """
     name = args.run_name
     if name is not None and (not name or os.sep in name or name in (".", "..")):
         return None, f"--run-name must be a plain folder name, got {name!r}"
     if name is None and args.resume:
         return os.path.dirname(os.path.abspath(args.resume)), None
-    log_dir = os.path.join(args.log_dir, name or default_name)
+    log_dir = os.path.join(args.log_dir, name or time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{name_suffix}")
     if check_new and os.path.exists(log_dir):
         return None, (f"--run-name: run folder {log_dir!r} exists already; pick another name, or --resume one of "
                       "its checkpoints to continue it")
@@ -227,7 +227,7 @@ def _train_teacher(args: argparse.Namespace):
             check_checkpoint(read_checkpoint(args.resume), meta, args.resume)
         except ValueError as err:
             return _fail(f"--resume: {err}")
-    log_dir, bad = run_folder(args, time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{task}", check_new=rank == 0)
+    log_dir, bad = run_folder(args, task, check_new=rank == 0)
     if bad:
         return _fail(bad)
     removed = sweep_stale_files(args.log_dir) if rank == 0 else 0

@@ -176,7 +176,7 @@ def run_student(args) -> int:
             return _fail(f"--resume: {err}")
         del ck
     meta = student_meta(layout, cfg, task, teacher_task)
-    log_dir, bad = run_folder(args, time.strftime("%Y-%m-%d_%H-%M-%S") + f"_{task}_{heading}")
+    log_dir, bad = run_folder(args, f"{task}_{heading}")
     if bad:
         return _fail(bad)
     sweep_stale_files(args.log_dir)
