@@ -277,14 +277,11 @@ def _train_teacher(args: argparse.Namespace):
           f"terrain level {last.get('terrain_level', float('nan')):.2f}, goals reached "
           f"{last.get('goals_reached_frac', float('nan')):.2f}, falls {last.get('fell_frac', float('nan')):.2f}")
     if not args.no_export and rank == 0:
-        from xp_engine.learning.export import export_deployable
+        from xp_engine.learning.export import export_run_policy
         from xp_engine.learning.policy_io import policy_io_spec
 
-        out = export_deployable(runner.alg.get_policy(), os.path.join(log_dir, "exported"),
-                                io_spec=policy_io_spec(env, ppo_cfg, task))
-        if "onnx_error" in out:
-            print(f"[xp_engine.train] ONNX export failed ({out['onnx_error']}); TorchScript written")
-        print(f"[xp_engine.train] exported the deployable policy to {os.path.join(log_dir, 'exported')}")
+        export_run_policy(runner.alg.get_policy(), log_dir, policy_io_spec(env, ppo_cfg, task), "xp_engine.train",
+                          "policy")
     print(f"[xp_engine.train] done: checkpoints, curve and TensorBoard logs in {log_dir}")
     return 0, runner
 

@@ -73,3 +73,14 @@ def export_deployable(actor, out_dir: str, io_spec: dict | None = None) -> dict[
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     return written
+
+
+def export_run_policy(actor, log_dir: str, io_spec: dict, prog: str, what: str) -> dict[str, str]:
+    """Export ``actor`` into ``<log_dir>/exported`` (``export_deployable``) at the end of a training run and say
+    so on stdout, prefixed with ``[prog]``; ``what`` names the policy in the message ("policy", "student")."""
+    out_dir = os.path.join(log_dir, "exported")
+    written = export_deployable(actor, out_dir, io_spec=io_spec)
+    if "onnx_error" in written:
+        print(f"[{prog}] ONNX export failed ({written['onnx_error']}); TorchScript written")
+    print(f"[{prog}] exported the deployable {what} to {out_dir}")
+    return written

@@ -227,12 +227,9 @@ def run_student(args) -> int:
     print(f"[xp_engine.train --student] {done} iterations, {steps} env steps in {dt:.1f} s ({steps / dt:,.0f} env "
           f"steps/s, {frames / dt:,.0f} depth frames/s); {curve_summary(runner.curve)}")
     if not args.no_export:
-        from xp_engine.learning.export import export_deployable
+        from xp_engine.learning.export import export_run_policy
 
-        out = export_deployable(runner.alg.get_policy(), os.path.join(log_dir, "exported"),
-                                io_spec=student_io_spec(env, cfg, task))
-        if "onnx_error" in out:
-            print(f"[xp_engine.train --student] ONNX export failed ({out['onnx_error']}); TorchScript written")
-        print(f"[xp_engine.train --student] exported the deployable student to {os.path.join(log_dir, 'exported')}")
+        export_run_policy(runner.alg.get_policy(), log_dir, student_io_spec(env, cfg, task),
+                          "xp_engine.train --student", "student")
     print(f"[xp_engine.train --student] done: checkpoints, curve and TensorBoard logs in {log_dir}")
     return 0
