@@ -96,7 +96,7 @@ for spec in "$@"; do
     student)  # one piece of the depth-student distillation: starts it from $TEACHER, or resumes its newest checkpoint
       RUNS=${RUNS:-/tmp/xp_runs}; last=$(ls -t "$RUNS"/student/model_*.pt 2>/dev/null | head -1)
       if [ -n "$last" ]; then a=(--resume "$last"); else a=(--teacher "${TEACHER:?TEACHER=<teacher model_*.pt>}" --log-dir "$RUNS" --run-name student ${STUDENT_STEPS:+--num-steps-per-env $STUDENT_STEPS}); fi
-      $T $PY -m xp_engine.train --student --task parkour_student --num-envs ${STUDENT_ENVS:-1024} --heading ${HEADING:-mts} \
+      $T $PY -m xp_engine.train --student --task parkour_student --num-envs ${STUDENT_ENVS:-2048} --heading ${HEADING:-mts} \
         --max-minutes ${MINUTES:-8} "${a[@]}" ${TRAIN_ARGS:-} 2>&1 | grep -vE "^\s*$|Warning|CollisionPipeline|Episode_Reward" | grep -E "xp_engine|Learning iteration|terrain_level|goals_reached|fell_frac|diverged|overflow|unconverged|loss|heading|Iteration time|Traceback|Error|error" | tail -60 | tee -a "$OUT/student_log.txt"
       d="$RUNS/student"; cp "$d"/curve.png "$OUT"/student_curve.png 2>/dev/null; cp "$d"/curve.json "$OUT"/student_curve.json 2>/dev/null
       cp "$(ls -t "$d"/model_*.pt | head -1)" "$OUT"/ 2>/dev/null
@@ -121,7 +121,7 @@ for spec in "$@"; do
         gpu="$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)" date="$(date -u +%F)" \
         commit="${XP_ENGINE_COMMIT:-unknown}" 2>&1 | tail -3
       tar -C "$OUT" -cf - pretrained | split -b 15M - "$OUT/pretrained.tar.part_" && rm -rf "$OUT/pretrained" ;;
-    distill) $T $PY benchmarks/distill.py --device cuda:0 --num-envs ${STUDENT_ENVS:-1024} --steps 120 --iterations 5 \
+    distill) $T $PY benchmarks/distill.py --device cuda:0 --num-envs ${STUDENT_ENVS:-2048} --steps 120 --iterations 5 \
       --out "$OUT/distill.json" 2>&1 | grep '^{' ;;
     scaling) $T $PY benchmarks/scaling.py --gpus ${SCALING_GPUS:-1 2 4} --num-envs 4096 --out "$OUT/scaling.json" 2>&1 | grep '^{' ;;
     trainbench) $T $PY benchmarks/train.py --device cuda:0 --num-envs 4096 --iterations ${BENCH_ITERS:-20} --warmup 5 \

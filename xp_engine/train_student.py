@@ -109,7 +109,7 @@ def run_student(args) -> int:
     task = args.task or ("parkour_student" if cuda else "smoke_student")
     if task not in ENV_PRESETS:
         return _fail(f"--task {task!r} is not a preset ({sorted(ENV_PRESETS)})")
-    num_envs = args.num_envs if args.num_envs is not None else (1024 if cuda else 4)
+    num_envs = args.num_envs if args.num_envs is not None else (2048 if cuda else 4)
     iters = args.max_iterations if args.max_iterations is not None else (5000 if cuda else 2)
     from xp_engine.runs import check_run_args
 

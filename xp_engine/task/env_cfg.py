@@ -85,7 +85,7 @@ def smoke(num_envs: int = 8, device: str | None = None) -> EnvCfg:
     return EnvCfg(task=task_presets.smoke(), sim=SimCfg(num_envs=num_envs, device=device), terrain=small_terrain_cfg())
 
 
-def parkour_student(num_envs: int = 1024, device: str | None = None) -> EnvCfg:
+def parkour_student(num_envs: int = 2048, device: str | None = None) -> EnvCfg:
     """The depth student's task: the teacher task plus the reference depth camera (``depth`` group)."""
     return dataclasses.replace(parkour_teacher(num_envs, device), depth=DepthCameraCfg())
 
