@@ -9,8 +9,11 @@ same random init) and replays the training windows ``--epochs`` times (the same 
 window's replay costs the same whether it ends in one gradient step or in several), each window from a zero
 hidden state. After every epoch the held-out window is replayed without gradients: mean action error ||a_t -
 a_s||, heading error ||yaw_oracle - yaw_pred|| on the frame steps, and the depth latent's distance to the
-teacher's scan latent. Recipes: ``reference`` (one step per window, actions and heading), ``chunks`` (5 steps per
-window), ``latent`` (+ the latent loss), ``chunks+latent``. Prints and writes one JSON object.
+teacher's scan latent; and on the frame steps how the predicted delta_yaw goes with the waypoints' delta_yaw and
+with the body yaw rate (correlations, and the least-squares slope on the yaw rate, ``heading_probe.py``'s
+``fit_prediction``). Recipes: ``reference`` (one step per window, actions and heading), ``chunks`` (5 steps per
+window), ``latent`` (+ the latent loss), ``chunks+latent``, ``chunks+blind`` (5 steps, the depth encoder blind to
+the yaw rate: ``StudentCfg.blind_yaw_rate``). Prints and writes one JSON object.
 """
 
 from __future__ import annotations
@@ -20,7 +23,9 @@ import json
 import platform
 import time
 
-RECIPES = {"reference": (1, 0.0), "chunks": (5, 0.0), "latent": (1, 1.0), "chunks+latent": (5, 1.0)}
+RECIPES = {"reference": (1, 0.0, False), "chunks": (5, 0.0, False), "latent": (1, 1.0, False),
+           "chunks+latent": (5, 1.0, False), "chunks+blind": (5, 0.0, True)}
+"""name: (updates_per_window, latent_loss_coef, blind_yaw_rate)."""
 
 
 def main(argv=None) -> int:
@@ -55,8 +60,9 @@ def main(argv=None) -> int:
     env = ParkourEnv(env_cfg)
     layout = {**train.expected_obs_layout(env_cfg), **depth_layout(env_cfg)}
 
-    def make_runner(updates: int, latent: float) -> StudentRunner:
-        cfg = StudentCfg(num_steps_per_env=args.steps, updates_per_window=updates, latent_loss_coef=latent)
+    def make_runner(updates: int, latent: float, blind: bool = False) -> StudentRunner:
+        cfg = StudentCfg(num_steps_per_env=args.steps, updates_per_window=updates, latent_loss_coef=latent,
+                         blind_yaw_rate=blind)
         runner = StudentRunner(env, cfg, log_dir=None, device=str(env.device),
                                meta=student_meta(layout, cfg, task, "parkour_teacher"))
         runner.load_teacher(teacher_ckpt)
@@ -93,18 +99,46 @@ def main(argv=None) -> int:
         a._fresh_log = list(w["fresh"])
         a._h0 = None
 
+    def heading_stats(a) -> dict:
+        """The held-out window replayed without gradients: the prediction against the oracle and the yaw rate."""
+        from heading_probe import YAW_RATE_COL, corr, fit
+
+        from xp_engine.contract import ANG_VEL_SCALE, DELTA_YAW
+
+        s = a._raw_student
+        s.reset()
+        preds, oracles, rates = [], [], []
+        with torch.no_grad():
+            for t in range(args.steps):
+                o = held["obs"][t]
+                s.frame_hint = held["fresh"][t]
+                s(o)
+                s.frame_hint = None
+                if held["fresh"][t]:
+                    preds.append(s.yaw_pred[:, 0].clone())
+                    oracles.append(o["policy"][:, DELTA_YAW].clone())
+                    rates.append(o["policy"][:, YAW_RATE_COL] / ANG_VEL_SCALE)
+                s.reset(held["dones"][t].view(-1))
+        pred, oracle, rate = torch.cat(preds), torch.cat(oracles), torch.cat(rates)
+        (w_oracle, w_rate, _), r2 = fit(pred, [oracle, rate])
+        s.reset()
+        return {"pred_corr_oracle": corr(pred, oracle), "pred_corr_yaw_rate": corr(pred, rate),
+                "pred_slope_yaw_rate_s": w_rate, "pred_slope_oracle": w_oracle, "fit_r2": r2,
+                "oracle_corr_yaw_rate": corr(oracle, rate)}
+
     def held_out(a) -> dict:
         load_window(a, held)
         a._raw_student.reset()
         with torch.no_grad():
             _, act, yaw, lat = a.replay_loss(0, args.steps)
         a.storage.clear()
-        return {"action_error": float(act), "heading_error_rad": float(yaw), "latent_error": float(lat)}
+        return {"action_error": float(act), "heading_error_rad": float(yaw), "latent_error": float(lat),
+                **heading_stats(a)}
 
     results = {}
     for name in args.recipes:
-        updates, latent = RECIPES[name]
-        runner = make_runner(updates, latent)
+        updates, latent, blind = RECIPES[name]
+        runner = make_runner(updates, latent, blind)
         a = runner.alg
         a._raw_student.load_state_dict(init_state)
         curve = []
@@ -119,7 +153,8 @@ def main(argv=None) -> int:
                 load_window(a, w)
                 a._raw_student.reset()
                 a.update()
-        results[name] = {"updates_per_window": updates, "latent_loss_coef": latent, "curve": curve,
+        results[name] = {"updates_per_window": updates, "latent_loss_coef": latent, "blind_yaw_rate": blind,
+                         "curve": curve,
                          "train_s": time.perf_counter() - t1}
         print(json.dumps({"recipe": name, **curve[-1]}), flush=True)
     out = {"bench": "distill_recipes", "device": args.device, "host": platform.node(), "task": task,

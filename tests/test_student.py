@@ -17,10 +17,10 @@ from xp_engine.task import env_cfg as E
 STEPS = 10
 
 
-def _student(heading="mts", reset_on_done=False, n=3):
+def _student(heading="mts", reset_on_done=False, n=3, blind_yaw_rate=False):
     obs = TensorDict({"policy": torch.randn(n, 583), "depth": torch.rand(n, 1, 58, 87) - 0.5,
                       "depth_fresh": torch.ones(n, 1)}, batch_size=[n])
-    cfg = StudentCfg(heading=heading, reset_on_done=reset_on_done).student_cfg()
+    cfg = StudentCfg(heading=heading, reset_on_done=reset_on_done, blind_yaw_rate=blind_yaw_rate).student_cfg()
     cfg.pop("class_name")
     return DepthStudent(obs, {"student": ["policy", "depth", "depth_fresh"]}, "student", 12, **cfg), obs
 
@@ -36,6 +36,10 @@ def test_heading_modes_feed_what_they_say():
     assert torch.equal(heading_fed("mts", pred, oracle), torch.stack([pred[0], oracle[1], oracle[2], pred[3]]))
     # mts-code: oracle delta_yaw < 0.6 (signed) -> prediction (rows 0, 2, 3)
     assert torch.equal(heading_fed("mts-code", pred, oracle), torch.stack([pred[0], oracle[1], pred[2], pred[3]]))
+    # a larger threshold: row 2 (0.7 off) passes at 0.75 rad, row 1 (0.8 off) not; infinite is "both", 0 the oracle
+    assert torch.equal(heading_fed("mts", pred, oracle, 0.75), torch.stack([pred[0], oracle[1], pred[2], pred[3]]))
+    assert torch.equal(heading_fed("mts", pred, oracle, float("inf")), pred)
+    assert torch.equal(heading_fed("mts", pred, oracle, 0.0), oracle)
     with pytest.raises(ValueError):
         heading_fed("bogus", pred, oracle)
 
@@ -120,6 +124,33 @@ def test_export_step_feeds_the_prediction_or_the_oracle_heading(oracle):
     assert torch.allclose(a, ref, atol=1e-5)
     assert torch.allclose(yaw, s.yaw_pred, atol=1e-6)
     assert torch.allclose(a, a_fwd, atol=1e-6) != oracle  # forward is the prediction's
+
+
+@pytest.mark.parametrize("blind", [False, True])
+def test_blind_yaw_rate_hides_the_turn_from_the_heading_only(blind):
+    """With ``blind_yaw_rate`` the predicted heading does not move with the body yaw rate (proprio column 2) and the
+    export computes the same; the actor still reads the yaw rate. Without it (the reference), the prediction moves."""
+    from xp_engine.learning.student import YAW_RATE_COL, DeployableStudent
+
+    torch.manual_seed(5)
+    s, obs = _student("both", blind_yaw_rate=blind)
+    assert YAW_RATE_COL == 2 and float(s.encoder_keep[YAW_RATE_COL]) == (0.0 if blind else 1.0)
+    assert float(s.encoder_keep[6:8].abs().sum()) == 0.0  # the heading columns never reach the encoder
+    jit = torch.jit.script(DeployableStudent(s).eval())
+    outs = []
+    for yaw_rate in (-1.0, 1.0):
+        o = obs.clone()
+        o["policy"][:, YAW_RATE_COL] = yaw_rate
+        with torch.no_grad():
+            s.reset()
+            s.frame_hint = True
+            actions = s(o)
+            a_jit, _, yaw_jit = jit(o["depth"], o["policy"], torch.zeros(3, HIDDEN_DIM), o["depth_fresh"])
+        assert torch.allclose(a_jit, actions, atol=1e-5) and torch.allclose(yaw_jit, s.yaw_pred, atol=1e-6)
+        outs.append((actions, s.yaw_pred.clone()))
+    heading_moved = not torch.allclose(outs[0][1], outs[1][1], atol=1e-7)
+    assert heading_moved != blind
+    assert not torch.allclose(outs[0][0], outs[1][0], atol=1e-6)  # the actor sees the yaw rate either way
 
 
 # ------------------------------------------------------------------------------------------- on the env
@@ -473,3 +504,33 @@ def test_distillation_settings_from_the_command_line(smoke_teacher_ckpt, tmp_pat
     assert (saved["updates_per_window"], saved["latent_loss_coef"], saved["yaw_loss_coef"]) == (2, 0.5, 2.0)
     curve = json.loads((tmp_path / "s" / "curve.json").read_text())
     assert curve[-1]["latent_error"] > 0.0
+    assert saved["blind_yaw_rate"] is False and saved["mts_threshold_rad"] == 0.6
+    assert train.main(["--mts-threshold", "1", "--device", "cpu", "--log-dir", tmp]) == 2
+    assert "--mts-threshold is a distillation setting: it needs --student" in capsys.readouterr().err
+    assert train.main(_student_args(tmp, smoke_teacher_ckpt, "--mts-threshold", "-1", "--run-name", "bad2")) == 2
+    assert "StudentCfg.mts_threshold_rad must be a number >= 0" in capsys.readouterr().err
+    assert train.main(["--blind-yaw-rate", "--device", "cpu", "--log-dir", tmp]) == 2
+    assert "--blind-yaw-rate is a distillation setting: it needs --student" in capsys.readouterr().err
+
+
+def test_blind_yaw_rate_run_resumes_blind_and_packs_blind(smoke_teacher_ckpt, tmp_path):
+    """--blind-yaw-rate reaches the checkpoint's meta, a resume without the flag keeps it, and the export's compact
+    form rebuilds a student whose encoder is blind too."""
+    import json
+
+    from xp_engine.learning.student import YAW_RATE_COL
+    from xp_engine.pretrained.student_files import compact_weights, student_from_weights
+
+    tmp = str(tmp_path)
+    assert train.main(_student_args(tmp, smoke_teacher_ckpt, "--max-iterations", "1", "--num-steps-per-env", "5",
+                                    "--blind-yaw-rate", "--mts-threshold", "1.2", "--run-name", "b")) == 0
+    assert json.loads((tmp_path / "b" / "config.json").read_text())["student"]["mts_threshold_rad"] == 1.2
+    run = tmp_path / "b"
+    ck = torch.load(run / "model_0.pt", weights_only=True)
+    assert ck["meta"]["blind_yaw_rate"] is True
+    assert train.main(["--student", "--resume", str(run / "model_0.pt"), "--task", "smoke_student", "--num-envs", "2",
+                       "--device", "cpu", "--max-iterations", "1", "--log-dir", tmp, "--no-export"]) == 0
+    assert json.loads((run / "config.json").read_text())["student"]["blind_yaw_rate"] is True
+    torch.save(compact_weights(run / "exported" / "policy.pt"), tmp_path / "w.pt")
+    rebuilt = student_from_weights(tmp_path / "w.pt")
+    assert rebuilt.blind_yaw_rate and float(rebuilt.encoder_keep[YAW_RATE_COL]) == 0.0

@@ -67,6 +67,10 @@ class StudentCfg:
     heading: str = "mts"
     reset_on_done: bool = False
     """Zero the GRU state of ended episodes (the reference never does)."""
+    blind_yaw_rate: bool = False
+    """Hide the body yaw rate from the depth encoder (``student.py``); False: the reference's inputs."""
+    mts_threshold_rad: float = 0.6
+    """Threshold of the ``mts`` / ``mts-code`` heading rules [rad] (the paper's and the reference's 0.6)."""
     action_std: float = 1.0e-3
     """Fixed std of the student's Gaussian (rsl-rl samples it; the reference acts with the mean)."""
     teacher_true_velocity: bool = True
@@ -85,7 +89,7 @@ class StudentCfg:
         if self.num_steps_per_env % self.updates_per_window:
             raise ValueError(f"StudentCfg.updates_per_window ({self.updates_per_window}) must divide "
                              f"num_steps_per_env ({self.num_steps_per_env}): the window is split into equal chunks")
-        for name in ("yaw_loss_coef", "latent_loss_coef"):
+        for name in ("yaw_loss_coef", "latent_loss_coef", "mts_threshold_rad"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v >= 0.0 and v == v):
                 raise ValueError(f"StudentCfg.{name} must be a number >= 0, got {v!r}")
@@ -95,7 +99,8 @@ class StudentCfg:
                 "hidden_dims": list(self.teacher.actor_hidden_dims), "activation": "elu", "obs_normalization": False,
                 "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.action_std,
                                      "std_type": "scalar", "learn_std": False},
-                "heading": self.heading, "reset_on_done": self.reset_on_done}
+                "heading": self.heading, "reset_on_done": self.reset_on_done, "blind_yaw_rate": self.blind_yaw_rate,
+                "mts_threshold_rad": self.mts_threshold_rad}
 
     def teacher_cfg(self) -> dict:
         return {**self.teacher.actor_cfg(), "hist_encoding": True, "use_estimator": not self.teacher_true_velocity}
@@ -288,14 +293,16 @@ STUDENT_KIND = "depth_student"
 
 
 def student_meta(obs_layout: dict, cfg: StudentCfg, task: str, teacher_task: str) -> dict:
-    """What a student checkpoint must agree on with the run that resumes it."""
+    """What a student checkpoint must agree on with the run that resumes it (``blind_yaw_rate`` only when set, so
+    that checkpoints from before the option still match the reference's inputs)."""
     return {"format": CHECKPOINT_FORMAT, "robot": ROBOT, "kind": STUDENT_KIND, "task": task,
             "teacher_task": teacher_task, "obs_layout": {k: list(v) if isinstance(v, (list, tuple)) else int(v)
                                                          for k, v in obs_layout.items()},
             "student_obs_groups": list(STUDENT_OBS_GROUPS), "teacher_obs_groups": list(TEACHER_OBS_GROUPS),
             "actor_hidden_dims": list(cfg.teacher.actor_hidden_dims),
             "teacher_obs_normalization": bool(cfg.teacher.obs_normalization), "num_actions": 12,
-            "num_steps_per_env": int(cfg.num_steps_per_env)}
+            "num_steps_per_env": int(cfg.num_steps_per_env),
+            **({"blind_yaw_rate": True} if cfg.blind_yaw_rate else {})}
 
 
 def read_student_checkpoint(path: str, map_location: str | None = "cpu") -> dict:

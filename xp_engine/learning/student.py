@@ -6,7 +6,8 @@ noted:
 
 - depth backbone for a 58 x 87 frame: Conv2d(1->32, 5x5) [32, 54, 83], MaxPool2d(2, 2) [32, 27, 41], ELU,
   Conv2d(32->64, 3x3) [64, 25, 39], ELU, flatten 62400 -> 128 -> 32, ELU output;
-- combination: [backbone 32 | proprio 53 with the heading columns 6:8 zeroed] -> 128 -> 32;
+- combination: [backbone 32 | proprio 53 with the heading columns 6:8 zeroed] -> 128 -> 32 (with
+  ``blind_yaw_rate`` the body yaw rate, column 2, is zeroed as well: below);
 - GRU(32 -> hidden 512), one step per new frame;
 - output Linear(512, 34) + tanh: ``[:32]`` the depth latent (in place of the teacher's 32-d tanh scan latent),
   ``1.5 * [32:34]`` the predicted (delta_yaw, delta_next_yaw), so +-1.5 rad;
@@ -24,10 +25,17 @@ iteration), so a new episode starts from the memory of the previous one; ``reset
 keeps that. ``True`` zeroes the GRU state and the held latent of the envs that ended. Both are tested.
 
 Heading fed to the actor (``heading``), with the prediction detached:
-- ``mts``: the prediction where ``|pred - oracle| < 0.6`` rad on delta_yaw, else the oracle (the paper);
+- ``mts``: the prediction where ``|pred - oracle| < 0.6`` rad on delta_yaw, else the oracle (the paper; the
+  threshold is ``mts_threshold_rad``: larger, the student steers by its own prediction in more of its training);
 - ``mts-code``: the prediction where the oracle ``delta_yaw < 0.6`` (signed; the reference code's rule);
 - ``both``: always the prediction (what the exported policy does); ``mask``: zeros; ``oracle``: the waypoints'.
 The rule is decided per env and applied to both columns.
+
+``blind_yaw_rate`` (off in the reference): the depth encoder does not see the body yaw rate. Seeing it, a student
+can learn the heading from its own turning instead of from the camera (the teacher turns toward the waypoint, so in
+the labelled data turning left and a waypoint to the left go together); steering by that prediction feeds the turn
+back into itself. ``benchmarks/heading_probe.py`` measures how much a student's prediction follows its yaw rate.
+The actor still reads the full proprio and history.
 """
 
 from __future__ import annotations
@@ -39,6 +47,7 @@ from rsl_rl.models import MLPModel
 from torch import nn
 
 from xp_engine.contract import (
+    ANG_VEL,
     DEPTH,
     DEPTH_FRESH,
     HEADING,
@@ -60,6 +69,8 @@ POLICY_DIM = teacher_contract()[POLICY].width
 HEADING_MODES = ("mts", "mts-code", "both", "mask", "oracle")
 MTS_THRESHOLD_RAD = 0.6
 YAW_SCALE_RAD = 1.5
+YAW_RATE_COL = ANG_VEL.start + 2
+"""Proprio column of the body yaw rate (z of the body angular velocity)."""
 LATENT_DIM = 32
 GRU_HIDDEN = 512
 STUDENT_OBS_GROUPS = (POLICY, DEPTH, DEPTH_FRESH)
@@ -97,8 +108,20 @@ class DepthEncoder(nn.Module):
         return self.head(y[:, 0]), h_new
 
 
-def heading_fed(mode: str, pred: torch.Tensor, oracle: torch.Tensor) -> torch.Tensor:
-    """The (delta_yaw, delta_next_yaw) [N, 2] the actor is fed under ``mode`` (module doc); ``pred`` detached."""
+def encoder_keep_mask(blind_yaw_rate: bool) -> torch.Tensor:
+    """[PROPRIO_DIM] of 1.0 / 0.0: the proprio columns the depth encoder sees (the heading never; the yaw rate
+    not with ``blind_yaw_rate``)."""
+    keep = torch.ones(PROPRIO_DIM)
+    keep[HEADING_COLS[0]:HEADING_COLS[1]] = 0.0
+    if blind_yaw_rate:
+        keep[YAW_RATE_COL] = 0.0
+    return keep
+
+
+def heading_fed(mode: str, pred: torch.Tensor, oracle: torch.Tensor,
+                threshold_rad: float = MTS_THRESHOLD_RAD) -> torch.Tensor:
+    """The (delta_yaw, delta_next_yaw) [N, 2] the actor is fed under ``mode`` (module doc); ``pred`` detached;
+    ``threshold_rad``: the MTS rules' threshold (0.6 rad, the paper's and the reference code's)."""
     if mode == "oracle":
         return oracle
     if mode == "mask":
@@ -106,9 +129,9 @@ def heading_fed(mode: str, pred: torch.Tensor, oracle: torch.Tensor) -> torch.Te
     if mode == "both":
         return pred
     if mode == "mts":
-        ok = (pred[:, :1] - oracle[:, :1]).abs() < MTS_THRESHOLD_RAD
+        ok = (pred[:, :1] - oracle[:, :1]).abs() < threshold_rad
     elif mode == "mts-code":
-        ok = oracle[:, :1] < MTS_THRESHOLD_RAD
+        ok = oracle[:, :1] < threshold_rad
     else:
         raise ValueError(f"heading mode must be one of {HEADING_MODES}, got {mode!r}")
     return torch.where(ok, pred, oracle)
@@ -125,11 +148,14 @@ class DepthStudent(MLPModel):
 
     def __init__(self, obs, obs_groups, obs_set, output_dim, hidden_dims=(512, 256, 128), activation="elu",
                  obs_normalization=False, distribution_cfg=None, *, heading="mts", reset_on_done=False,
-                 history_latent_dim=20, estimator_dims=(128, 64)):
+                 blind_yaw_rate=False, mts_threshold_rad=MTS_THRESHOLD_RAD, history_latent_dim=20,
+                 estimator_dims=(128, 64)):
         if heading not in HEADING_MODES:
             raise ValueError(f"DepthStudent: heading must be one of {HEADING_MODES}, got {heading!r}")
         self.heading = heading
         self.reset_on_done = bool(reset_on_done)
+        self.blind_yaw_rate = bool(blind_yaw_rate)
+        self.mts_threshold_rad = float(mts_threshold_rad)
         self.proprio_dim, self.history_len, self.latent_dim = PROPRIO_DIM, HISTORY_LEN, int(history_latent_dim)
         super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims, activation, False, distribution_cfg)
         from xp_engine.learning.teacher import HistoryEncoder
@@ -140,6 +166,8 @@ class DepthStudent(MLPModel):
         self.register_buffer("policy_mean", torch.zeros(POLICY_DIM))
         self.register_buffer("policy_scale", torch.ones(POLICY_DIM))
         """The teacher's normalizer statistics of the ``policy`` columns (fixed: the actor was trained on them)."""
+        self.register_buffer("encoder_keep", encoder_keep_mask(self.blind_yaw_rate), persistent=False)
+        """[53] 1 / 0 per proprio column the depth encoder sees (``encoder_keep_mask``; set by the config)."""
         self.frame_hint: bool | None = None
         """Set by the algorithm before a call: True/False = every env has / none has a new frame; None = read the
         ``depth_fresh`` group per env."""
@@ -222,8 +250,7 @@ class DepthStudent(MLPModel):
         hint = self.frame_hint
         x = self.normalize_policy(policy)
         if hint is None or hint:
-            prop0 = x[:, :PROPRIO_DIM].clone()
-            prop0[:, HEADING_COLS[0]:HEADING_COLS[1]] = 0.0
+            prop0 = x[:, :PROPRIO_DIM] * self.encoder_keep
             out, h_new = self.depth_encoder(obs["depth"], prop0, h)
             if hint is None:
                 fresh = obs["depth_fresh"].view(-1) > 0.5
@@ -234,7 +261,7 @@ class DepthStudent(MLPModel):
         self.yaw_pred = YAW_SCALE_RAD * held[:, LATENT_DIM:]
         depth_latent = held[:, :LATENT_DIM]
         a, b = HEADING_COLS
-        fed = heading_fed(self.heading, self.yaw_pred.detach(), policy[:, a:b])
+        fed = heading_fed(self.heading, self.yaw_pred.detach(), policy[:, a:b], self.mts_threshold_rad)
         proprio_raw = torch.cat([policy[:, :a], fed, policy[:, b:PROPRIO_DIM]], dim=-1)
         proprio = (proprio_raw - self.policy_mean[:PROPRIO_DIM]) / self.policy_scale[:PROPRIO_DIM]
         history = x[:, PROPRIO_DIM:].reshape(n, HISTORY_LEN, PROPRIO_DIM)
@@ -272,6 +299,7 @@ class DeployableStudent(nn.Module):
         self.mlp = copy.deepcopy(s.mlp).cpu()
         self.register_buffer("policy_mean", s.policy_mean.detach().cpu().clone())
         self.register_buffer("policy_scale", s.policy_scale.detach().cpu().clone())
+        self.register_buffer("encoder_keep", s.encoder_keep.detach().cpu().clone())
         self.deterministic_output = (s.distribution.as_deterministic_output_module()
                                      if s.distribution is not None else nn.Identity())
         self.proprio_dim, self.history_len, self.gru_hidden = PROPRIO_DIM, HISTORY_LEN, GRU_HIDDEN
@@ -289,7 +317,7 @@ class DeployableStudent(nn.Module):
         x = (policy - self.policy_mean) / self.policy_scale
         h = hidden[:, :g].unsqueeze(0).contiguous()
         held = hidden[:, g:]
-        prop0 = torch.cat([x[:, :6], torch.zeros_like(x[:, 6:8]), x[:, 8:p]], dim=-1)
+        prop0 = x[:, :p] * self.encoder_keep
         out, h_new = self.depth_encoder(depth, prop0, h)
         is_new = fresh > 0.5
         held = torch.where(is_new, out, held)
