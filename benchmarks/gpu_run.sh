@@ -16,7 +16,7 @@
 #   TEACHER=<model_*.pt>                 the teacher the `student` stage distils and `eval_student` compares against
 #                                        (default: the newest checkpoint the `teacher` stage wrote, else the shipped teacher)
 #   EVAL_TEACHER=0, EVAL_DEPLOY=1        `eval_student` without the teacher's row, with the deployed teacher's row
-#   STUDENT_ENVS, STUDENT_STEPS          the student's env count (default 1024) and window (default 120 steps)
+#   STUDENT_ENVS, STUDENT_STEPS          the student's env count (default 2048) and window (default 120 steps)
 #   XP_ENGINE_COMMIT=<sha>               the commit the `pack` stage records (a copied tree has no .git)
 # `python benchmarks/summarize.py $OUT/*.json` prints the physics and env tables; benchmarks/RESULTS.md has the
 # figures measured with these stages.
@@ -95,7 +95,7 @@ for spec in "$@"; do
         --num-envs ${EVAL_ENVS:-256} --seconds ${EVAL_SECONDS:-30} --out "$OUT/eval_teacher" --quiet 2>&1 | tail -40 ;;
     student)  # one piece of the depth-student distillation: starts it from $TEACHER, or resumes its newest checkpoint
       RUNS=${RUNS:-/tmp/xp_runs}; last=$(ls -t "$RUNS"/student/model_*.pt 2>/dev/null | head -1)
-      if [ -n "$last" ]; then a=(--resume "$last"); else a=(--teacher "${TEACHER:?TEACHER=<teacher model_*.pt>}" --log-dir "$RUNS" --run-name student ${STUDENT_STEPS:+--num-steps-per-env $STUDENT_STEPS}); fi
+      if [ -n "$last" ]; then a=(--resume "$last"); else a=(--teacher "${TEACHER:-pretrained}" --log-dir "$RUNS" --run-name student ${STUDENT_STEPS:+--num-steps-per-env $STUDENT_STEPS}); fi
       $T $PY -m xp_engine.train --student --task parkour_student --num-envs ${STUDENT_ENVS:-2048} --heading ${HEADING:-mts} \
         --max-minutes ${MINUTES:-8} "${a[@]}" ${TRAIN_ARGS:-} 2>&1 | grep -vE "^\s*$|Warning|CollisionPipeline|Episode_Reward" | grep -E "xp_engine|Learning iteration|terrain_level|goals_reached|fell_frac|diverged|overflow|unconverged|loss|heading|Iteration time|Traceback|Error|error" | tail -60 | tee -a "$OUT/student_log.txt"
       d="$RUNS/student"; cp "$d"/curve.png "$OUT"/student_curve.png 2>/dev/null; cp "$d"/curve.json "$OUT"/student_curve.json 2>/dev/null
@@ -106,7 +106,7 @@ for spec in "$@"; do
     eval_student)  # the student's export against the teacher as trained (EVAL_DEPLOY=1: and deployed; EVAL_TEACHER=0:
       # the student alone, to set beside an earlier teacher evaluation of the same seed), same courses
       RUNS=${RUNS:-/tmp/xp_runs}; rows=()
-      if [ "${EVAL_TEACHER:-1}" != 0 ] || [ -n "${EVAL_DEPLOY:-}" ]; then : "${TEACHER:?TEACHER=<teacher model_*.pt>}"; fi
+      if [ "${EVAL_TEACHER:-1}" != 0 ] || [ -n "${EVAL_DEPLOY:-}" ]; then TEACHER=${TEACHER:-pretrained:teacher}; fi
       [ "${EVAL_TEACHER:-1}" != 0 ] && rows+=("privileged=$TEACHER@privileged")
       [ -n "${EVAL_DEPLOY:-}" ] && rows+=("deployable=$TEACHER@deploy")
       $T $PY -m xp_engine.evaluate --compare "${rows[@]}" "student=$RUNS/student/exported/policy.pt" \
