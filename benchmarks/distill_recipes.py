@@ -13,7 +13,8 @@ teacher's scan latent; and on the frame steps how the predicted delta_yaw goes w
 with the body yaw rate (correlations, and the least-squares slope on the yaw rate, ``heading_probe.py``'s
 ``fit_prediction``). Recipes: ``reference`` (one step per window, actions and heading), ``chunks`` (5 steps per
 window), ``latent`` (+ the latent loss), ``chunks+latent``, ``chunks+blind`` (5 steps, the depth encoder blind to
-the yaw rate: ``StudentCfg.blind_yaw_rate``). Prints and writes one JSON object.
+the yaw rate: ``StudentCfg.blind_yaw_rate``), ``chunks+heading5`` (5 steps, the heading term weighted 5). Prints and
+writes one JSON object.
 """
 
 from __future__ import annotations
@@ -23,9 +24,10 @@ import json
 import platform
 import time
 
-RECIPES = {"reference": (1, 0.0, False), "chunks": (5, 0.0, False), "latent": (1, 1.0, False),
-           "chunks+latent": (5, 1.0, False), "chunks+blind": (5, 0.0, True)}
-"""name: (updates_per_window, latent_loss_coef, blind_yaw_rate)."""
+RECIPES = {"reference": (1, 0.0, False, 1.0), "chunks": (5, 0.0, False, 1.0), "latent": (1, 1.0, False, 1.0),
+           "chunks+latent": (5, 1.0, False, 1.0), "chunks+blind": (5, 0.0, True, 1.0),
+           "chunks+heading5": (5, 0.0, False, 5.0)}
+"""name: (updates_per_window, latent_loss_coef, blind_yaw_rate, yaw_loss_coef)."""
 
 
 def main(argv=None) -> int:
@@ -60,9 +62,9 @@ def main(argv=None) -> int:
     env = ParkourEnv(env_cfg)
     layout = {**train.expected_obs_layout(env_cfg), **depth_layout(env_cfg)}
 
-    def make_runner(updates: int, latent: float, blind: bool = False) -> StudentRunner:
+    def make_runner(updates: int, latent: float, blind: bool = False, yaw_coef: float = 1.0) -> StudentRunner:
         cfg = StudentCfg(num_steps_per_env=args.steps, updates_per_window=updates, latent_loss_coef=latent,
-                         blind_yaw_rate=blind)
+                         blind_yaw_rate=blind, yaw_loss_coef=yaw_coef)
         runner = StudentRunner(env, cfg, log_dir=None, device=str(env.device),
                                meta=student_meta(layout, cfg, task, "parkour_teacher"))
         runner.load_teacher(teacher_ckpt)
@@ -137,8 +139,8 @@ def main(argv=None) -> int:
 
     results = {}
     for name in args.recipes:
-        updates, latent, blind = RECIPES[name]
-        runner = make_runner(updates, latent, blind)
+        updates, latent, blind, yaw_coef = RECIPES[name]
+        runner = make_runner(updates, latent, blind, yaw_coef)
         a = runner.alg
         a._raw_student.load_state_dict(init_state)
         curve = []
@@ -154,6 +156,7 @@ def main(argv=None) -> int:
                 a._raw_student.reset()
                 a.update()
         results[name] = {"updates_per_window": updates, "latent_loss_coef": latent, "blind_yaw_rate": blind,
+                         "yaw_loss_coef": yaw_coef,
                          "curve": curve,
                          "train_s": time.perf_counter() - t1}
         print(json.dumps({"recipe": name, **curve[-1]}), flush=True)
