@@ -151,7 +151,8 @@ def main(argv=None) -> int:
                                "corr_with_unchanged": corr(out, pred)}
     w_pred, r2_pred = fit(pred, [oracle, yaw_rate])
     w_orc, r2_orc = fit(oracle, [yaw_rate])
-    out = {"bench": "heading_probe", "device": args.device, "host": platform.node(), "student": str(path),
+    out = {"bench": "heading_probe", "device": args.device, "hardware": evaluate.hardware_name(args.device),
+           "commit": evaluate.source_commit(), "host": platform.node(), "student": str(path),
            "terrains": list(args.terrains), "num_envs": args.num_envs, "seconds": args.seconds, "seed": args.seed,
            "frames": per_terrain_frames, "wall_s": time.perf_counter() - t0, "date": time.strftime("%Y-%m-%d"),
            "check": {"recomputed_equals_recorded": float((again - pred).abs().max()) < 1e-4},
