@@ -19,13 +19,16 @@ Reported per change: the mean |change| of the predicted delta_yaw [rad] against 
 and the correlation with the waypoints' delta_yaw. A least-squares fit ``pred = a * oracle + b * yaw_rate + c``
 (yaw rate in rad/s) over the same frames says how much of the prediction follows the robot's own turning; the same
 fit of the oracle itself says how much the turning and the waypoint heading go together in these rollouts.
-Prints and writes one JSON object.
+The frames are also split by whether the current waypoint is in the camera's view (within the far clip of the
+robot and inside the horizontal field of view, by distance and by the waypoints' delta_yaw): out of view, the
+heading can only come from memory and the body. Prints and writes one JSON object.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import platform
 import time
 
@@ -98,6 +101,7 @@ def main(argv=None) -> int:
     from xp_engine.learning.student import GRU_HIDDEN, HIDDEN_DIM
     from xp_engine.pretrained import resolve
     from xp_engine.task.env import ParkourEnv
+    from xp_engine.task.goals import gather_goals
 
     path = resolve(args.student)
     eargs = evaluate.parse_args(["--checkpoint", path, "--num-envs", str(args.num_envs), "--seconds",
@@ -108,13 +112,14 @@ def main(argv=None) -> int:
     if not hasattr(net, "step"):
         p.error(f"--student {path!r}: not a depth student's export with the oracle-heading entry (step)")
     t0 = time.perf_counter()
-    rec = {"depth": [], "policy": [], "hidden": [], "pred": [], "oracle": [], "yaw_rate": []}
+    rec = {"depth": [], "policy": [], "hidden": [], "pred": [], "oracle": [], "yaw_rate": [], "goal_dist_m": []}
     per_terrain_frames = {}
     for terrain in args.terrains:
         cfg = evaluate.env_cfg_for("parkour_student", run, eargs, args.seconds)
         course = build_course(terrain, cfg.terrain, difficulties=eargs.difficulties,
                               lanes_per_difficulty=eargs.lanes, seed=args.seed)
         env = ParkourEnv(cfg, terrain=course.terrain)
+        far_m, half_fov_rad = cfg.depth.far_m, 0.5 * math.radians(cfg.depth.fov_deg)
         n = env.num_envs
         hidden = torch.zeros(n, HIDDEN_DIM, device=env.device)
         obs = env.get_observations()
@@ -127,9 +132,11 @@ def main(argv=None) -> int:
                 h_in = hidden.clone()
                 actions, h, yaw = net.step(depth, policy, h_in, fresh, True)
                 if bool(new.any()):
+                    goal, _ = gather_goals(env.task.goals_w, env.task.cur_goal_idx)
+                    dist = torch.linalg.vector_norm(goal[:, :2] - env.sim.root_pos_w[:, :2], dim=-1)
                     for key, val in (("depth", depth), ("policy", policy), ("hidden", h_in), ("pred", yaw[:, 0]),
                                      ("oracle", policy[:, DELTA_YAW]),
-                                     ("yaw_rate", policy[:, YAW_RATE_COL] / ANG_VEL_SCALE)):
+                                     ("yaw_rate", policy[:, YAW_RATE_COL] / ANG_VEL_SCALE), ("goal_dist_m", dist)):
                         rec[key].append(val[new].cpu())
                     frames += int(new.sum())
                 hidden.copy_(h)
@@ -149,6 +156,11 @@ def main(argv=None) -> int:
             changes[change] = {"mean_abs_change_rad": float((out - pred).abs().mean()), "std_rad": float(out.std()),
                                "corr_with_oracle": corr(out, oracle),
                                "corr_with_unchanged": corr(out, pred)}
+    in_view = (data["goal_dist_m"] <= far_m) & (oracle.abs() <= half_fov_rad)
+    split = {}
+    for name, m in (("in_view", in_view), ("out_of_view", ~in_view)):
+        split[name] = {"frames": int(m.sum()), "mean_abs_error_rad": float((pred[m] - oracle[m]).abs().mean()),
+                       "corr_with_oracle": corr(pred[m], oracle[m]) if int(m.sum()) > 2 else float("nan")}
     w_pred, r2_pred = fit(pred, [oracle, yaw_rate])
     w_orc, r2_orc = fit(oracle, [yaw_rate])
     out = {"bench": "heading_probe", "device": args.device, "hardware": evaluate.hardware_name(args.device),
@@ -161,6 +173,8 @@ def main(argv=None) -> int:
            "oracle": {"std_rad": float(oracle.std()), "corr_with_yaw_rate": corr(oracle, yaw_rate)},
            "fit_prediction": {"oracle": w_pred[0], "yaw_rate_s": w_pred[1], "offset_rad": w_pred[2], "r2": r2_pred},
            "fit_oracle": {"yaw_rate_s": w_orc[0], "offset_rad": w_orc[1], "r2": r2_orc},
+           "view": {"far_m": far_m, "half_fov_rad": half_fov_rad, "in_view_frac": float(in_view.float().mean()),
+                    **split},
            "changes": changes}
     print(json.dumps(out))
     if args.out:

@@ -63,3 +63,6 @@ def test_probe_recomputes_the_rollout_predictions(smoke_teacher_ckpt, tmp_path):
     assert res["frames"]["hurdle"] == 2 * 6  # 2 robots, a new frame every 5th of 30 steps
     assert set(res["changes"]) == set(heading_probe.CHANGES)
     assert res["changes"]["yaw_rate_zero"]["mean_abs_change_rad"] >= 0.0
+    view = res["view"]
+    assert view["in_view"]["frames"] + view["out_of_view"]["frames"] == 12
+    assert view["in_view_frac"] == pytest.approx(view["in_view"]["frames"] / 12)
