@@ -13,8 +13,8 @@ teacher's scan latent; and on the frame steps how the predicted delta_yaw goes w
 with the body yaw rate (correlations, and the least-squares slope on the yaw rate, ``heading_probe.py``'s
 ``fit_prediction``). Recipes: ``reference`` (one step per window, actions and heading), ``chunks`` (5 steps per
 window), ``latent`` (+ the latent loss), ``chunks+latent``, ``chunks+blind`` (5 steps, the depth encoder blind to
-the yaw rate: ``StudentCfg.blind_yaw_rate``), ``chunks+heading5`` (5 steps, the heading term weighted 5). Prints and
-writes one JSON object.
+the yaw rate: ``StudentCfg.encoder_proprio="no_yaw_rate"``), ``chunks+attitude`` (its encoder sees roll and pitch
+only), ``chunks+heading5`` (5 steps, the heading term weighted 5). Prints and writes one JSON object.
 """
 
 from __future__ import annotations
@@ -24,10 +24,10 @@ import json
 import platform
 import time
 
-RECIPES = {"reference": (1, 0.0, False, 1.0), "chunks": (5, 0.0, False, 1.0), "latent": (1, 1.0, False, 1.0),
-           "chunks+latent": (5, 1.0, False, 1.0), "chunks+blind": (5, 0.0, True, 1.0),
-           "chunks+heading5": (5, 0.0, False, 5.0)}
-"""name: (updates_per_window, latent_loss_coef, blind_yaw_rate, yaw_loss_coef)."""
+RECIPES = {"reference": (1, 0.0, "all", 1.0), "chunks": (5, 0.0, "all", 1.0), "latent": (1, 1.0, "all", 1.0),
+           "chunks+latent": (5, 1.0, "all", 1.0), "chunks+blind": (5, 0.0, "no_yaw_rate", 1.0),
+           "chunks+attitude": (5, 0.0, "attitude", 1.0), "chunks+heading5": (5, 0.0, "all", 5.0)}
+"""name: (updates_per_window, latent_loss_coef, encoder_proprio, yaw_loss_coef)."""
 
 
 def main(argv=None) -> int:
@@ -62,9 +62,9 @@ def main(argv=None) -> int:
     env = ParkourEnv(env_cfg)
     layout = {**train.expected_obs_layout(env_cfg), **depth_layout(env_cfg)}
 
-    def make_runner(updates: int, latent: float, blind: bool = False, yaw_coef: float = 1.0) -> StudentRunner:
+    def make_runner(updates: int, latent: float, encoder: str = "all", yaw_coef: float = 1.0) -> StudentRunner:
         cfg = StudentCfg(num_steps_per_env=args.steps, updates_per_window=updates, latent_loss_coef=latent,
-                         blind_yaw_rate=blind, yaw_loss_coef=yaw_coef)
+                         encoder_proprio=encoder, yaw_loss_coef=yaw_coef)
         runner = StudentRunner(env, cfg, log_dir=None, device=str(env.device),
                                meta=student_meta(layout, cfg, task, "parkour_teacher"))
         runner.load_teacher(teacher_ckpt)
@@ -139,8 +139,8 @@ def main(argv=None) -> int:
 
     results = {}
     for name in args.recipes:
-        updates, latent, blind, yaw_coef = RECIPES[name]
-        runner = make_runner(updates, latent, blind, yaw_coef)
+        updates, latent, encoder, yaw_coef = RECIPES[name]
+        runner = make_runner(updates, latent, encoder, yaw_coef)
         a = runner.alg
         a._raw_student.load_state_dict(init_state)
         curve = []
@@ -155,7 +155,7 @@ def main(argv=None) -> int:
                 load_window(a, w)
                 a._raw_student.reset()
                 a.update()
-        results[name] = {"updates_per_window": updates, "latent_loss_coef": latent, "blind_yaw_rate": blind,
+        results[name] = {"updates_per_window": updates, "latent_loss_coef": latent, "encoder_proprio": encoder,
                          "yaw_loss_coef": yaw_coef,
                          "curve": curve,
                          "train_s": time.perf_counter() - t1}

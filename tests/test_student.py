@@ -17,10 +17,10 @@ from xp_engine.task import env_cfg as E
 STEPS = 10
 
 
-def _student(heading="mts", reset_on_done=False, n=3, blind_yaw_rate=False):
+def _student(heading="mts", reset_on_done=False, n=3, encoder_proprio="all"):
     obs = TensorDict({"policy": torch.randn(n, 583), "depth": torch.rand(n, 1, 58, 87) - 0.5,
                       "depth_fresh": torch.ones(n, 1)}, batch_size=[n])
-    cfg = StudentCfg(heading=heading, reset_on_done=reset_on_done, blind_yaw_rate=blind_yaw_rate).student_cfg()
+    cfg = StudentCfg(heading=heading, reset_on_done=reset_on_done, encoder_proprio=encoder_proprio).student_cfg()
     cfg.pop("class_name")
     return DepthStudent(obs, {"student": ["policy", "depth", "depth_fresh"]}, "student", 12, **cfg), obs
 
@@ -126,16 +126,21 @@ def test_export_step_feeds_the_prediction_or_the_oracle_heading(oracle):
     assert torch.allclose(a, a_fwd, atol=1e-6) != oracle  # forward is the prediction's
 
 
-@pytest.mark.parametrize("blind", [False, True])
-def test_blind_yaw_rate_hides_the_turn_from_the_heading_only(blind):
-    """With ``blind_yaw_rate`` the predicted heading does not move with the body yaw rate (proprio column 2) and the
-    export computes the same; the actor still reads the yaw rate. Without it (the reference), the prediction moves."""
-    from xp_engine.learning.student import YAW_RATE_COL, DeployableStudent
+@pytest.mark.parametrize("mode", ["all", "no_yaw_rate", "attitude"])
+def test_encoder_proprio_hides_the_turn_from_the_heading_only(mode):
+    """Under ``encoder_proprio`` no_yaw_rate / attitude the predicted heading does not move with the body yaw rate
+    (proprio column 2), and the export computes the same; the actor still reads it. Under all (the reference), the
+    prediction moves. attitude keeps roll and pitch (3:5) only."""
+    from xp_engine.learning.student import YAW_RATE_COL, DeployableStudent, encoder_proprio_of
 
     torch.manual_seed(5)
-    s, obs = _student("both", blind_yaw_rate=blind)
+    s, obs = _student("both", encoder_proprio=mode)
+    blind = mode != "all"
     assert YAW_RATE_COL == 2 and float(s.encoder_keep[YAW_RATE_COL]) == (0.0 if blind else 1.0)
     assert float(s.encoder_keep[6:8].abs().sum()) == 0.0  # the heading columns never reach the encoder
+    seen = s.encoder_keep.nonzero().view(-1).tolist()
+    assert {"all": len(seen) == 51, "no_yaw_rate": len(seen) == 50, "attitude": seen == [3, 4]}[mode]
+    assert encoder_proprio_of(s.encoder_keep) == mode
     jit = torch.jit.script(DeployableStudent(s).eval())
     outs = []
     for yaw_rate in (-1.0, 1.0):
@@ -504,33 +509,33 @@ def test_distillation_settings_from_the_command_line(smoke_teacher_ckpt, tmp_pat
     assert (saved["updates_per_window"], saved["latent_loss_coef"], saved["yaw_loss_coef"]) == (2, 0.5, 2.0)
     curve = json.loads((tmp_path / "s" / "curve.json").read_text())
     assert curve[-1]["latent_error"] > 0.0
-    assert saved["blind_yaw_rate"] is False and saved["mts_threshold_rad"] == 0.6
+    assert saved["encoder_proprio"] == "all" and saved["mts_threshold_rad"] == 0.6
     assert train.main(["--mts-threshold", "1", "--device", "cpu", "--log-dir", tmp]) == 2
     assert "--mts-threshold is a distillation setting: it needs --student" in capsys.readouterr().err
     assert train.main(_student_args(tmp, smoke_teacher_ckpt, "--mts-threshold", "-1", "--run-name", "bad2")) == 2
     assert "StudentCfg.mts_threshold_rad must be a number >= 0" in capsys.readouterr().err
-    assert train.main(["--blind-yaw-rate", "--device", "cpu", "--log-dir", tmp]) == 2
-    assert "--blind-yaw-rate is a distillation setting: it needs --student" in capsys.readouterr().err
+    assert train.main(["--encoder-proprio", "attitude", "--device", "cpu", "--log-dir", tmp]) == 2
+    assert "--encoder-proprio is a distillation setting: it needs --student" in capsys.readouterr().err
 
 
-def test_blind_yaw_rate_run_resumes_blind_and_packs_blind(smoke_teacher_ckpt, tmp_path):
-    """--blind-yaw-rate reaches the checkpoint's meta, a resume without the flag keeps it, and the export's compact
-    form rebuilds a student whose encoder is blind too."""
+def test_encoder_proprio_run_resumes_and_packs_with_its_inputs(smoke_teacher_ckpt, tmp_path):
+    """--encoder-proprio reaches the checkpoint's meta, a resume without the flag keeps it, and the export's compact
+    form rebuilds a student whose encoder sees the same columns."""
     import json
 
-    from xp_engine.learning.student import YAW_RATE_COL
+    from xp_engine.learning.student import encoder_keep_mask
     from xp_engine.pretrained.student_files import compact_weights, student_from_weights
 
     tmp = str(tmp_path)
     assert train.main(_student_args(tmp, smoke_teacher_ckpt, "--max-iterations", "1", "--num-steps-per-env", "5",
-                                    "--blind-yaw-rate", "--mts-threshold", "1.2", "--run-name", "b")) == 0
+                                    "--encoder-proprio", "attitude", "--mts-threshold", "1.2", "--run-name", "b")) == 0
     assert json.loads((tmp_path / "b" / "config.json").read_text())["student"]["mts_threshold_rad"] == 1.2
     run = tmp_path / "b"
     ck = torch.load(run / "model_0.pt", weights_only=True)
-    assert ck["meta"]["blind_yaw_rate"] is True
+    assert ck["meta"]["encoder_proprio"] == "attitude"
     assert train.main(["--student", "--resume", str(run / "model_0.pt"), "--task", "smoke_student", "--num-envs", "2",
                        "--device", "cpu", "--max-iterations", "1", "--log-dir", tmp, "--no-export"]) == 0
-    assert json.loads((run / "config.json").read_text())["student"]["blind_yaw_rate"] is True
+    assert json.loads((run / "config.json").read_text())["student"]["encoder_proprio"] == "attitude"
     torch.save(compact_weights(run / "exported" / "policy.pt"), tmp_path / "w.pt")
     rebuilt = student_from_weights(tmp_path / "w.pt")
-    assert rebuilt.blind_yaw_rate and float(rebuilt.encoder_keep[YAW_RATE_COL]) == 0.0
+    assert rebuilt.encoder_proprio == "attitude" and torch.equal(rebuilt.encoder_keep, encoder_keep_mask("attitude"))

@@ -97,9 +97,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--updates-per-window", type=int, default=None, metavar="K",
                    help="--student: gradient steps per iteration, each over one chunk of the window "
                         "(StudentCfg.updates_per_window; 1 = the reference)")
-    p.add_argument("--blind-yaw-rate", action="store_true", default=None,
-                   help="--student: the depth encoder does not see the body yaw rate (StudentCfg.blind_yaw_rate; "
-                        "the reference's encoder sees it)")
+    p.add_argument("--encoder-proprio", choices=("all", "no_yaw_rate", "attitude"), default=None,
+                   help="--student: the proprio the depth encoder sees (StudentCfg.encoder_proprio; default all, as "
+                        "the reference; no_yaw_rate: not the body yaw rate; attitude: roll and pitch only)")
     p.add_argument("--mts-threshold", type=float, default=None, metavar="RAD",
                    help="--student: threshold of the mts / mts-code heading rules (StudentCfg.mts_threshold_rad, "
                         "default 0.6 as the paper)")
@@ -132,7 +132,7 @@ def _train_teacher(args: argparse.Namespace):
 
     if args.teacher:
         return _fail("--teacher is the checkpoint to distill: it needs --student")
-    for flag in ("latent_loss", "heading_loss", "updates_per_window", "blind_yaw_rate", "mts_threshold"):
+    for flag in ("latent_loss", "heading_loss", "updates_per_window", "encoder_proprio", "mts_threshold"):
         if getattr(args, flag, None) is not None:
             return _fail(f"--{flag.replace('_', '-')} is a distillation setting: it needs --student")
     from xp_engine.devices import resolve_device

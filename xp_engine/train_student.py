@@ -185,8 +185,8 @@ def run_student(args) -> int:
             cfg = cfg.replace(yaw_loss_coef=float(args.heading_loss))
         if getattr(args, "updates_per_window", None) is not None:
             cfg = cfg.replace(updates_per_window=int(args.updates_per_window))
-        if getattr(args, "blind_yaw_rate", None):
-            cfg = cfg.replace(blind_yaw_rate=True)
+        if getattr(args, "encoder_proprio", None):
+            cfg = cfg.replace(encoder_proprio=args.encoder_proprio)
         if getattr(args, "mts_threshold", None) is not None:
             cfg = cfg.replace(mts_threshold_rad=float(args.mts_threshold))
     except ValueError as err:
@@ -197,8 +197,8 @@ def run_student(args) -> int:
             ck = read_student_checkpoint(args.resume)
             tnorm = bool(ck["meta"].get("teacher_obs_normalization", True))
             cfg = cfg.replace(teacher=ppo_cfg.replace(obs_normalization=tnorm))
-            if ck["meta"].get("blind_yaw_rate"):
-                cfg = cfg.replace(blind_yaw_rate=True)  # the run's own encoder inputs
+            if "encoder_proprio" in ck["meta"] and not getattr(args, "encoder_proprio", None):
+                cfg = cfg.replace(encoder_proprio=str(ck["meta"]["encoder_proprio"]))  # the run's own encoder inputs
             if not window and "num_steps_per_env" in ck["meta"]:
                 cfg = cfg.replace(num_steps_per_env=int(ck["meta"]["num_steps_per_env"]))  # the run's own window
             check_student_checkpoint(ck, student_meta(layout, cfg, task, teacher_task), args.resume)
@@ -243,7 +243,7 @@ def run_student(args) -> int:
     print(f"[xp_engine.train --student] task={task} teacher={args.teacher} heading={heading} num_envs={num_envs} "
           f"iterations={iters} steps/iteration={cfg.num_steps_per_env} updates/iteration={cfg.updates_per_window} "
           f"heading_loss={cfg.yaw_loss_coef:g} latent_loss={cfg.latent_loss_coef:g} "
-          f"blind_yaw_rate={cfg.blind_yaw_rate} mts_threshold={cfg.mts_threshold_rad:g} device={device} "
+          f"encoder_proprio={cfg.encoder_proprio} mts_threshold={cfg.mts_threshold_rad:g} device={device} "
           f"log_dir={log_dir}", flush=True)
     t0 = time.perf_counter()
     env = ParkourEnv(env_cfg)

@@ -43,7 +43,7 @@ from torch import nn
 from xp_engine.contract import TEACHER_GROUPS
 from xp_engine.learning.ppo import PPOCfg, load_torch_data
 from xp_engine.learning.runner import CHECKPOINT_FORMAT, ROBOT, ParkourRunner
-from xp_engine.learning.student import HEADING_COLS, HEADING_MODES, LATENT_DIM, STUDENT_OBS_GROUPS
+from xp_engine.learning.student import ENCODER_PROPRIO, HEADING_COLS, HEADING_MODES, LATENT_DIM, STUDENT_OBS_GROUPS
 
 TEACHER_OBS_GROUPS = TEACHER_GROUPS
 
@@ -67,8 +67,8 @@ class StudentCfg:
     heading: str = "mts"
     reset_on_done: bool = False
     """Zero the GRU state of ended episodes (the reference never does)."""
-    blind_yaw_rate: bool = False
-    """Hide the body yaw rate from the depth encoder (``student.py``); False: the reference's inputs."""
+    encoder_proprio: str = "all"
+    """Proprio columns the depth encoder sees (``student.py``): all (the reference), no_yaw_rate, attitude."""
     mts_threshold_rad: float = 0.6
     """Threshold of the ``mts`` / ``mts-code`` heading rules [rad] (the paper's and the reference's 0.6)."""
     action_std: float = 1.0e-3
@@ -81,6 +81,8 @@ class StudentCfg:
     logger: str = "tensorboard"
 
     def __post_init__(self) -> None:
+        if self.encoder_proprio not in ENCODER_PROPRIO:
+            raise ValueError(f"StudentCfg.encoder_proprio must be one of {ENCODER_PROPRIO}, got {self.encoder_proprio!r}")
         if self.heading not in HEADING_MODES:
             raise ValueError(f"StudentCfg.heading must be one of {HEADING_MODES}, got {self.heading!r}")
         for name in ("num_steps_per_env", "save_interval", "updates_per_window"):
@@ -99,7 +101,7 @@ class StudentCfg:
                 "hidden_dims": list(self.teacher.actor_hidden_dims), "activation": "elu", "obs_normalization": False,
                 "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.action_std,
                                      "std_type": "scalar", "learn_std": False},
-                "heading": self.heading, "reset_on_done": self.reset_on_done, "blind_yaw_rate": self.blind_yaw_rate,
+                "heading": self.heading, "reset_on_done": self.reset_on_done, "encoder_proprio": self.encoder_proprio,
                 "mts_threshold_rad": self.mts_threshold_rad}
 
     def teacher_cfg(self) -> dict:
@@ -293,8 +295,8 @@ STUDENT_KIND = "depth_student"
 
 
 def student_meta(obs_layout: dict, cfg: StudentCfg, task: str, teacher_task: str) -> dict:
-    """What a student checkpoint must agree on with the run that resumes it (``blind_yaw_rate`` only when set, so
-    that checkpoints from before the option still match the reference's inputs)."""
+    """What a student checkpoint must agree on with the run that resumes it (``encoder_proprio`` only when not the
+    reference's ``all``, so that checkpoints from before the option still match)."""
     return {"format": CHECKPOINT_FORMAT, "robot": ROBOT, "kind": STUDENT_KIND, "task": task,
             "teacher_task": teacher_task, "obs_layout": {k: list(v) if isinstance(v, (list, tuple)) else int(v)
                                                          for k, v in obs_layout.items()},
@@ -302,7 +304,7 @@ def student_meta(obs_layout: dict, cfg: StudentCfg, task: str, teacher_task: str
             "actor_hidden_dims": list(cfg.teacher.actor_hidden_dims),
             "teacher_obs_normalization": bool(cfg.teacher.obs_normalization), "num_actions": 12,
             "num_steps_per_env": int(cfg.num_steps_per_env),
-            **({"blind_yaw_rate": True} if cfg.blind_yaw_rate else {})}
+            **({"encoder_proprio": cfg.encoder_proprio} if cfg.encoder_proprio != "all" else {})}
 
 
 def read_student_checkpoint(path: str, map_location: str | None = "cpu") -> dict:

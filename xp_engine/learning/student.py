@@ -6,8 +6,8 @@ noted:
 
 - depth backbone for a 58 x 87 frame: Conv2d(1->32, 5x5) [32, 54, 83], MaxPool2d(2, 2) [32, 27, 41], ELU,
   Conv2d(32->64, 3x3) [64, 25, 39], ELU, flatten 62400 -> 128 -> 32, ELU output;
-- combination: [backbone 32 | proprio 53 with the heading columns 6:8 zeroed] -> 128 -> 32 (with
-  ``blind_yaw_rate`` the body yaw rate, column 2, is zeroed as well: below);
+- combination: [backbone 32 | proprio 53 with the heading columns 6:8 zeroed] -> 128 -> 32 (``encoder_proprio``
+  can zero more of the proprio: below);
 - GRU(32 -> hidden 512), one step per new frame;
 - output Linear(512, 34) + tanh: ``[:32]`` the depth latent (in place of the teacher's 32-d tanh scan latent),
   ``1.5 * [32:34]`` the predicted (delta_yaw, delta_next_yaw), so +-1.5 rad;
@@ -31,11 +31,12 @@ Heading fed to the actor (``heading``), with the prediction detached:
 - ``both``: always the prediction (what the exported policy does); ``mask``: zeros; ``oracle``: the waypoints'.
 The rule is decided per env and applied to both columns.
 
-``blind_yaw_rate`` (off in the reference): the depth encoder does not see the body yaw rate. Seeing it, a student
-can learn the heading from its own turning instead of from the camera (the teacher turns toward the waypoint, so in
-the labelled data turning left and a waypoint to the left go together); steering by that prediction feeds the turn
-back into itself. ``benchmarks/heading_probe.py`` measures how much a student's prediction follows its yaw rate.
-The actor still reads the full proprio and history.
+``encoder_proprio``, the proprio columns the depth encoder sees (the heading never): ``all`` (the reference),
+``no_yaw_rate`` (not the body yaw rate, column 2), ``attitude`` (only roll and pitch, columns 3:5, which set how the
+camera looks at the ground). Seeing the body, a student can learn the heading from its own turning and gait instead
+of from the camera (the teacher turns toward the waypoint, so in the labelled data turning left and a waypoint to
+the left go together); steering by that prediction feeds the turn back into itself. ``benchmarks/heading_probe.py``
+measures what a student's prediction is read from. The actor still reads the full proprio and history.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ from xp_engine.contract import (
     POLICY,
     PRIV_EXPLICIT_DIM,
     PROPRIO_DIM,
+    ROLL_PITCH,
     teacher_contract,
 )
 from xp_engine.learning.teacher import _mlp
@@ -71,6 +73,7 @@ MTS_THRESHOLD_RAD = 0.6
 YAW_SCALE_RAD = 1.5
 YAW_RATE_COL = ANG_VEL.start + 2
 """Proprio column of the body yaw rate (z of the body angular velocity)."""
+ENCODER_PROPRIO = ("all", "no_yaw_rate", "attitude")
 LATENT_DIM = 32
 GRU_HIDDEN = 512
 STUDENT_OBS_GROUPS = (POLICY, DEPTH, DEPTH_FRESH)
@@ -108,14 +111,27 @@ class DepthEncoder(nn.Module):
         return self.head(y[:, 0]), h_new
 
 
-def encoder_keep_mask(blind_yaw_rate: bool) -> torch.Tensor:
-    """[PROPRIO_DIM] of 1.0 / 0.0: the proprio columns the depth encoder sees (the heading never; the yaw rate
-    not with ``blind_yaw_rate``)."""
+def encoder_keep_mask(encoder_proprio: str = "all") -> torch.Tensor:
+    """[PROPRIO_DIM] of 1.0 / 0.0: the proprio columns the depth encoder sees under ``encoder_proprio`` (module
+    doc; the heading never)."""
+    if encoder_proprio not in ENCODER_PROPRIO:
+        raise ValueError(f"encoder_proprio must be one of {ENCODER_PROPRIO}, got {encoder_proprio!r}")
     keep = torch.ones(PROPRIO_DIM)
+    if encoder_proprio == "attitude":
+        keep.zero_()
+        keep[ROLL_PITCH] = 1.0
     keep[HEADING_COLS[0]:HEADING_COLS[1]] = 0.0
-    if blind_yaw_rate:
+    if encoder_proprio == "no_yaw_rate":
         keep[YAW_RATE_COL] = 0.0
     return keep
+
+
+def encoder_proprio_of(keep: torch.Tensor) -> str:
+    """The ``encoder_proprio`` whose mask is ``keep`` [PROPRIO_DIM]; ValueError for any other mask."""
+    for mode in ENCODER_PROPRIO:
+        if keep.shape == (PROPRIO_DIM,) and torch.equal(keep.float(), encoder_keep_mask(mode)):
+            return mode
+    raise ValueError("the depth encoder's input mask is not one this version builds")
 
 
 def heading_fed(mode: str, pred: torch.Tensor, oracle: torch.Tensor,
@@ -148,13 +164,13 @@ class DepthStudent(MLPModel):
 
     def __init__(self, obs, obs_groups, obs_set, output_dim, hidden_dims=(512, 256, 128), activation="elu",
                  obs_normalization=False, distribution_cfg=None, *, heading="mts", reset_on_done=False,
-                 blind_yaw_rate=False, mts_threshold_rad=MTS_THRESHOLD_RAD, history_latent_dim=20,
+                 encoder_proprio="all", mts_threshold_rad=MTS_THRESHOLD_RAD, history_latent_dim=20,
                  estimator_dims=(128, 64)):
         if heading not in HEADING_MODES:
             raise ValueError(f"DepthStudent: heading must be one of {HEADING_MODES}, got {heading!r}")
         self.heading = heading
         self.reset_on_done = bool(reset_on_done)
-        self.blind_yaw_rate = bool(blind_yaw_rate)
+        self.encoder_proprio = str(encoder_proprio)
         self.mts_threshold_rad = float(mts_threshold_rad)
         self.proprio_dim, self.history_len, self.latent_dim = PROPRIO_DIM, HISTORY_LEN, int(history_latent_dim)
         super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims, activation, False, distribution_cfg)
@@ -166,7 +182,7 @@ class DepthStudent(MLPModel):
         self.register_buffer("policy_mean", torch.zeros(POLICY_DIM))
         self.register_buffer("policy_scale", torch.ones(POLICY_DIM))
         """The teacher's normalizer statistics of the ``policy`` columns (fixed: the actor was trained on them)."""
-        self.register_buffer("encoder_keep", encoder_keep_mask(self.blind_yaw_rate), persistent=False)
+        self.register_buffer("encoder_keep", encoder_keep_mask(self.encoder_proprio), persistent=False)
         """[53] 1 / 0 per proprio column the depth encoder sees (``encoder_keep_mask``; set by the config)."""
         self.frame_hint: bool | None = None
         """Set by the algorithm before a call: True/False = every env has / none has a new frame; None = read the

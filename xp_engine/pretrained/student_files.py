@@ -27,7 +27,7 @@ def compact_weights(export_path: str | Path) -> dict:
     return {"format": FORMAT, "dtype": str(WEIGHTS_DTYPE).replace("torch.", ""), "state_dict": state}
 
 
-def _student_module(blind_yaw_rate: bool = False):
+def _student_module(encoder_proprio: str = "all"):
     """A fresh ``DepthStudent`` of the shipped layout (its weights are replaced right after)."""
     from tensordict import TensorDict
 
@@ -36,7 +36,7 @@ def _student_module(blind_yaw_rate: bool = False):
 
     obs = TensorDict({"policy": torch.zeros(1, POLICY_DIM), "depth": torch.zeros(1, *DEPTH_SHAPE),
                       "depth_fresh": torch.ones(1, 1)}, batch_size=[1])
-    cfg = StudentCfg(blind_yaw_rate=blind_yaw_rate).student_cfg()
+    cfg = StudentCfg(encoder_proprio=encoder_proprio).student_cfg()
     cfg.pop("class_name")
     return DepthStudent(obs, {"student": list(STUDENT_OBS_GROUPS)}, "student", 12, **cfg)
 
@@ -55,15 +55,16 @@ def load_weights(weights_path: str | Path) -> dict:
 
 def student_from_weights(weights_path: str | Path):
     """A ``DepthStudent`` (CPU, eval mode) holding the compact weights in float32."""
-    from xp_engine.learning.student import YAW_RATE_COL, encoder_keep_mask
+    from xp_engine.learning.student import encoder_proprio_of
 
     data = load_weights(weights_path)
     state = {k: (v.float() if v.is_floating_point() else v) for k, v in data["state_dict"].items()}
     keep = state.pop("encoder_keep", None)  # the columns its depth encoder sees (absent: the reference's)
-    blind = keep is not None and keep.numel() > YAW_RATE_COL and float(keep[YAW_RATE_COL]) == 0.0
-    if keep is not None and not torch.equal(keep, encoder_keep_mask(blind)):
-        raise ValueError(f"{str(weights_path)!r}: its depth encoder's input mask is not one this version builds")
-    student = _student_module(blind)
+    try:
+        mode = "all" if keep is None else encoder_proprio_of(keep)
+    except ValueError as err:
+        raise ValueError(f"{str(weights_path)!r}: {err}") from None
+    student = _student_module(mode)
     missing, unexpected = student.load_state_dict(state, strict=False)
     missing = [k for k in missing if not k.startswith("distribution.")]  # the std: the export acts with the mean
     if missing or unexpected:
