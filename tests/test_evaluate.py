@@ -398,3 +398,21 @@ def test_ramps_option_turns_the_walls_off_in_every_contact_path():
         cfg = env_cfg_for("smoke", {}, args, 1.0)
         assert cfg.sim.terrain_walls is False and cfg.sim.contact_path == path
     assert parse_args(["--checkpoint", "x.pt", "--ramps"]).ramps and not parse_args(["--checkpoint", "x.pt"]).ramps
+
+
+def test_sim_args_override_the_evaluated_sim_and_bad_ones_stop_before_the_work(tmp_path, capsys, no_env_build):
+    """--sim-arg KEY=VALUE replaces one SimCfg field of the evaluated env; an unknown field, one with its own flag or
+    a value SimCfg rejects is a one-line error, exit 2, before any env is built."""
+    from xp_engine.evaluate import env_cfg_for, main, parse_args
+
+    args = parse_args(["--checkpoint", "x.pt", "--num-envs", "2", "--device", "cpu", "--sim-arg", "contact_gap_m=0.02",
+                       "--sim-arg", "cone=elliptic", "--sim-arg", "joint_limit_solref=[0.02, 1.0]"])
+    cfg = env_cfg_for("smoke", {}, args, 1.0)
+    assert (cfg.sim.contact_gap_m, cfg.sim.cone, cfg.sim.joint_limit_solref) == (0.02, "elliptic", (0.02, 1.0))
+    assert env_cfg_for("smoke", {}, parse_args(["--checkpoint", "x.pt", "--device", "cpu"]), 1.0).sim.cone == "pyramidal"
+    ckpt = str(run_folder(tmp_path))
+    for bad, needle in (("bogus=1", "--sim-arg bogus: not a SimCfg field"), ("num_envs=3", "use --num-envs"),
+                        ("contact_path=mujoco", "use --contact-path"), ("cone=round", "SimCfg.cone must be")):
+        assert main(["--checkpoint", ckpt, *TINY, "--sim-arg", bad, "--out", str(tmp_path / "out")]) == 2
+        assert needle in one_line_error(capsys), bad
+    assert not (tmp_path / "out").exists()

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 import sys
 import time
@@ -192,6 +193,37 @@ def saved_env_cfg(run: dict, args):
     return with_overrides(cfg, num_envs=args.num_envs, device=args.device)
 
 
+SIM_ARGS_WITH_THEIR_OWN_FLAG = {"num_envs": "--num-envs", "device": "--device", "contact_path": "--contact-path",
+                                 "terrain_walls": "--ramps"}
+
+
+def sim_arg(text: str) -> tuple[str, object]:
+    """argparse type of ``--sim-arg``: ``KEY=VALUE`` with VALUE parsed as JSON where it is JSON, else a string."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (a SimCfg field, VALUE as JSON), got {text!r}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
+
+
+def check_sim_args(pairs) -> dict:
+    """The ``--sim-arg`` overrides as a dict; EvalError naming a key that is not a SimCfg field or has its own
+    flag."""
+    from xp_engine.sim.config import SimCfg
+
+    fields = {f.name for f in dataclasses.fields(SimCfg)}
+    out = {}
+    for key, value in pairs:
+        if key in SIM_ARGS_WITH_THEIR_OWN_FLAG:
+            raise EvalError(f"--sim-arg {key}: use {SIM_ARGS_WITH_THEIR_OWN_FLAG[key]}")
+        if key not in fields:
+            raise EvalError(f"--sim-arg {key}: not a SimCfg field (fields: {', '.join(sorted(fields))})")
+        out[key] = tuple(value) if isinstance(value, list) else value
+    return out
+
+
 def env_cfg_for(task: str, run: dict, args, seconds: float):
     """The env config of ``task`` for evaluation: the run's contact path (or ``--contact-path``), the terrain's
     vertical walls in it (``--ramps``: the plain heightfield's ramps), the seed, and episodes that outlast the horizon
@@ -205,6 +237,12 @@ def env_cfg_for(task: str, run: dict, args, seconds: float):
     sim = dataclasses.replace(cfg.sim, contact_path=contact) if contact else cfg.sim
     if getattr(args, "ramps", False):
         sim = dataclasses.replace(sim, terrain_walls=False)
+    overrides = check_sim_args(getattr(args, "sim_arg", []))
+    if overrides:
+        try:
+            sim = dataclasses.replace(sim, **overrides)
+        except (TypeError, ValueError) as err:
+            raise EvalError(f"--sim-arg: {err}") from None
     dt = cfg.task.policy_dt_s
     task_cfg = dataclasses.replace(cfg.task, episode_length_s=seconds + 2 * dt, **EVAL_TASK_OVERRIDES,
                                    command_resample_s=max(EVAL_COMMAND_RESAMPLE_S, seconds + 1.0))
@@ -303,6 +341,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--student-heading", choices=("prediction", "oracle"), default="prediction",
                    help="a depth student's export feeds its actor its own heading (as deployed, the default) or the "
                         "waypoints' (the paper's oracle-heading baseline)")
+    p.add_argument("--sim-arg", type=sim_arg, action="append", default=[], metavar="KEY=VALUE",
+                   help="override one SimCfg field of the evaluated env (VALUE as JSON, e.g. contact_gap_m=0.02 or "
+                        "cone=elliptic); repeatable")
     p.add_argument("--mode", choices=("deploy", "privileged"), default="deploy",
                    help="a teacher checkpoint acts as deployed (history encoder + estimator, the default) or as in "
                         "training (privileged encoder + estimator); a NAME=CKPT@privileged entry overrides it")
@@ -322,6 +363,7 @@ def main(argv=None, *, make_policy=None) -> int:
         if any(not (0.0 <= d <= 1.0) for d in args.difficulties):
             raise EvalError(f"--difficulties must lie in [0, 1], got {args.difficulties}")
         args.terrains = list(check_terrain_names(args.terrains))
+        check_sim_args(args.sim_arg)
         specs = unique_names([args.checkpoint] if args.checkpoint else args.compare)
         from xp_engine.devices import resolve_device
 
@@ -343,7 +385,8 @@ def main(argv=None, *, make_policy=None) -> int:
                 **run_record(args.device, wall_s), "randomization": evaluation_protocol(),
                 "terrains": args.terrains, "difficulties": list(args.difficulties), "lanes": args.lanes,
                 "contact_path": args.contact_path or "run's", "terrain": "ramps" if args.ramps else "walls",
-                "student_heading": args.student_heading, "command": "python -m xp_engine.evaluate "
+                "student_heading": args.student_heading, "sim_args": check_sim_args(args.sim_arg),
+                "command": "python -m xp_engine.evaluate "
                 + " ".join(sys.argv[1:] if argv is None else argv)}
     policies = {name: policy_entry(r["terrains"], per_robot=args.per_robot, **r["info"]) for name, r in results.items()}
     report = build_report(protocol, policies)
