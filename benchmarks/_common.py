@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import time
@@ -138,12 +137,7 @@ class FallReset:
 
 
 def key_value_arg(text: str) -> tuple[str, object]:
-    """argparse type of the ``--sim-arg`` / ``--collision-arg`` overrides: ``KEY=VALUE``, VALUE parsed as JSON where
-    it is JSON (``false``, ``2000000``), else kept as a string."""
-    key, sep, value = text.partition("=")
-    if not sep or not key:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (VALUE as JSON, e.g. reduce_contacts=false), got {text!r}")
-    try:
-        return key, json.loads(value)
-    except json.JSONDecodeError:
-        return key, value
+    """argparse type of the ``--sim-arg`` / ``--collision-arg`` overrides: ``xp_engine.evaluate.sim_arg``."""
+    from xp_engine.evaluate import sim_arg
+
+    return sim_arg(text)

@@ -198,10 +198,11 @@ SIM_ARGS_WITH_THEIR_OWN_FLAG = {"num_envs": "--num-envs", "device": "--device", 
 
 
 def sim_arg(text: str) -> tuple[str, object]:
-    """argparse type of ``--sim-arg``: ``KEY=VALUE`` with VALUE parsed as JSON where it is JSON, else a string."""
+    """argparse type of ``--sim-arg`` (here and in the benchmarks, also their ``--collision-arg``): ``KEY=VALUE``
+    with VALUE parsed as JSON where it is JSON (``false``, ``2000000``), else kept as a string."""
     key, sep, value = text.partition("=")
     if not sep or not key:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (a SimCfg field, VALUE as JSON), got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (VALUE as JSON, e.g. contact_gap_m=0.02), got {text!r}")
     try:
         return key, json.loads(value)
     except json.JSONDecodeError:
