@@ -84,3 +84,52 @@ def test_shipped_teacher_runs_in_plain_mujoco(tmp_path, monkeypatch):
     (pol,) = json.loads((out / "sim2sim.json").read_text())["policies"].values()
     flat = next(iter(pol["terrains"].values()))
     assert flat["fell"]["mean"] == 0.0 and flat["mxd"]["mean"] > 0.05, flat["mxd"]
+
+
+STUDENT = ROOT / "student" / "weights.pt"
+needs_student = pytest.mark.skipif(not STUDENT.is_file(), reason="this installation ships no student")
+
+
+@needs_student
+def test_shipped_student_is_weights_only_and_fits_todays_student():
+    from xp_engine.pretrained.student_files import FORMAT, student_from_weights
+
+    data = torch.load(STUDENT, weights_only=True)
+    assert data["format"] == FORMAT and all(v.dtype == torch.float16 for v in data["state_dict"].values()
+                                            if v.is_floating_point())
+    student_from_weights(STUDENT)  # raises naming the keys once today's student no longer fits them
+    rec = json.loads((STUDENT.parent / "record.json").read_text())
+    assert rec["gpu"].startswith("NVIDIA")
+    assert rec["command"].startswith("python -m xp_engine.train --student --teacher pretrained")
+    assert rec["evaluation"]["policies"], "the record carries the student's evaluation"
+    assert json.loads((STUDENT.parent / "policy_io.json").read_text())["kind"] == "depth_student"
+
+
+@needs_student
+def test_shipped_student_acts_finitely_and_makes_progress_from_depth(tmp_path, monkeypatch, capsys):
+    """pretrained:student rebuilds its export, which gives finite actions on a camera frame; on an evaluation
+    course it moves forward (a policy that stands still makes no progress: the teacher test above) and plays."""
+    from xp_engine import play
+
+    monkeypatch.setenv("XP_ENGINE_CACHE", str(tmp_path / "cache"))
+    path = pretrained.resolve("pretrained:student")
+    net = torch.jit.load(path)
+    gen = torch.Generator().manual_seed(0)
+    depth = torch.rand(3, 1, 58, 87, generator=gen) - 0.5
+    policy = 0.1 * torch.randn(3, 583, generator=gen)
+    actions, hidden, heading = net(depth, policy, torch.zeros(3, 546), torch.ones(3, 1))
+    assert actions.shape == (3, 12) and heading.shape == (3, 2)
+    assert all(torch.isfinite(t).all() for t in (actions, hidden, heading))
+    assert hidden.abs().sum() > 0  # the GRU stepped on the fresh frame
+
+    out = tmp_path / "student"
+    argv = ["--checkpoint", "pretrained:student", "--num-envs", "4", "--seconds", "4", "--terrains", "hurdle",
+            "--difficulties", "0.25", "--device", "cpu", "--out", str(out), "--quiet"]
+    assert evaluate.main(argv) == 0
+    (pol,) = json.loads((out / "eval.json").read_text())["policies"].values()
+    hurdle = pol["terrains"]["hurdle"]
+    assert hurdle["mxd"]["mean"] > 0.05, hurdle["mxd"]
+    assert play.main(["--checkpoint", "pretrained:student", "--course", "hurdle", "--difficulty", "0.25",
+                      "--num-envs", "2", "--seconds", "1", "--device", "cpu"]) == 0
+    out = capsys.readouterr().out
+    assert "falls: 0" in out and "goals_reached_frac: - (no episode ended)" in out

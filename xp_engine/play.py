@@ -261,8 +261,9 @@ def main(argv=None) -> int:
                         depth_frames=frames)
     for f in dataclasses.fields(stats):
         v = getattr(stats, f.name)
-        print(f"[xp_engine.play] {f.name:>22}: {v:.3f}" if isinstance(v, float) else
-              f"[xp_engine.play] {f.name:>22}: {v}")
+        shown = "- (no episode ended)" if isinstance(v, float) and math.isnan(v) else (
+            f"{v:.3f}" if isinstance(v, float) else v)
+        print(f"[xp_engine.play] {f.name:>22}: {shown}")
     if args.usd is not None:
         print(f"[xp_engine.play] wrote {write_usd(args.usd, env, poses, tiles)}")
     if args.video is not None:
