@@ -1,5 +1,6 @@
 """Terrain curriculum: thresholds at their boundaries, resampling past the top, column assignment."""
 
+import pytest
 import torch
 
 from xp_engine.task.curriculum import assign_columns, initial_levels, update_levels
@@ -53,3 +54,26 @@ def test_initial_levels_and_columns():
     assert assign_columns(10, 4).tolist() == [0, 0, 0, 1, 1, 2, 2, 2, 3, 3]
     cols = assign_columns(6144, 10)
     assert cols.tolist() == (torch.arange(6144, dtype=torch.float64) / (6144 / 10)).floor().long().tolist()
+
+
+def test_uniform_mode_draws_every_reset_level_over_all_rows():
+    g = torch.Generator().manual_seed(0)
+    n = 2000
+    levels = torch.full((n,), 3)
+    reset = torch.arange(n) % 2 == 0
+    # the distances would promote (even envs) under the adaptive rule; uniform ignores them
+    new = update_levels(levels, torch.full((n,), 20.0), torch.full((n,), 0.5), 20.0, reset, 0.8, 0.4, 10,
+                        generator=g, mode="uniform")
+    assert (new[~reset] == 3).all()
+    counts = torch.bincount(new[reset], minlength=10)
+    assert counts.numel() == 10 and counts.min() > 60, counts
+    with pytest.raises(ValueError, match="curriculum mode must be 'adaptive' or 'uniform', got 'frozen'"):
+        update_levels(levels, torch.zeros(n), torch.full((n,), 0.5), 20.0, reset, 0.8, 0.4, 10, mode="frozen")
+
+
+def test_task_cfg_refuses_an_unknown_curriculum():
+    from xp_engine.task.config import TaskCfg
+
+    assert TaskCfg().curriculum == "adaptive"
+    with pytest.raises(ValueError, match=r"TaskCfg.curriculum must be one of \('adaptive', 'uniform'\), got 'up'"):
+        TaskCfg(curriculum="up")

@@ -359,3 +359,14 @@ def test_atomic_save_keeps_the_old_file_on_failure(tmp_path):
         atomic_torch_save({"b": Unpicklable()}, str(path))
     assert torch.load(path, weights_only=True) == {"a": 1}
     assert os.listdir(tmp_path) == ["model.pt"]
+
+
+def test_curriculum_mode_is_recorded_and_a_resume_keeps_it(run_dir, tmp_path):
+    """--curriculum uniform reaches the env config (config.json); a resume without the flag keeps its run's mode."""
+    assert json.loads((run_dir / "config.json").read_text())["env"]["task"]["curriculum"] == "adaptive"
+    rc = train_cli.main([*ARGS, "--max-iterations", "1", "--log-dir", str(tmp_path), "--run-name", "u",
+                         "--curriculum", "uniform", "--no-export"])
+    assert rc == 0 and read_run_config(tmp_path / "u" / "model_0.pt")["env"]["task"]["curriculum"] == "uniform"
+    rc = train_cli.main([*ARGS, "--max-iterations", "1", "--log-dir", str(tmp_path), "--run-name", "u2",
+                         "--resume", str(tmp_path / "u" / "model_0.pt"), "--no-export"])
+    assert rc == 0 and read_run_config(tmp_path / "u2" / "model_1.pt")["env"]["task"]["curriculum"] == "uniform"

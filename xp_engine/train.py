@@ -62,6 +62,10 @@ def parse_args(argv=None) -> argparse.Namespace:
                         "reset_idx does in effect (SimCfg.held_substep; default off)")
     p.add_argument("--ramps", action="store_true", help="collide with the plain heightfield's one-cell ramps instead "
                    "of the reference mesh's vertical walls (SimCfg.terrain_walls=False)")
+    p.add_argument("--curriculum", choices=("adaptive", "uniform"), default=None,
+                   help="how terrain levels move at a reset (TaskCfg.curriculum; default adaptive, the reference's: "
+                        "up and down with the distance walked; uniform: every reset draws a level over all rows); a "
+                        "resume keeps its run's")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--log-dir", default="logs/xp_engine")
     p.add_argument("--run-name", default=None, help="run folder name (default: date_task; must not exist yet)")
@@ -162,7 +166,7 @@ def _train_teacher(args: argparse.Namespace):
         checkpoint_meta,
         read_checkpoint,
     )
-    from xp_engine.task.env_cfg import ENV_PRESETS, with_overrides
+    from xp_engine.task.env_cfg import ENV_PRESETS, saved_curriculum, with_curriculum, with_overrides
 
     seed = args.seed + 1000 * rank  # each rank its own envs, curriculum draws and exploration noise
     env_cfg = dataclasses.replace(ENV_PRESETS[task](num_envs=num_envs, device=device), seed=seed)
@@ -172,6 +176,9 @@ def _train_teacher(args: argparse.Namespace):
         env_cfg = with_overrides(env_cfg, held_substep=args.held_substep == "on")
     if getattr(args, "ramps", False):
         env_cfg = with_overrides(env_cfg, terrain_walls=False)
+    curriculum = getattr(args, "curriculum", None) or (saved_curriculum(args.resume) if args.resume else None)
+    if curriculum:
+        env_cfg = with_curriculum(env_cfg, curriculum)
     ppo_cfg = PPOCfg()
     if env_cfg.task.blind:
         ppo_cfg = ppo_cfg.replace(actor_obs_groups=("policy", "privileged"))

@@ -140,10 +140,13 @@ def run_student(args) -> int:
 
     task, teacher_task, make_cfg = resolve_tasks(task)
     env_cfg = dataclasses.replace(make_cfg(num_envs=num_envs, device=device), seed=args.seed)
-    from xp_engine.task.env_cfg import with_overrides
+    from xp_engine.task.env_cfg import saved_curriculum, with_curriculum, with_overrides
 
     if args.contact_path:
         env_cfg = with_overrides(env_cfg, contact_path=args.contact_path)
+    curriculum = getattr(args, "curriculum", None) or (saved_curriculum(args.resume) if args.resume else None)
+    if curriculum:
+        env_cfg = with_curriculum(env_cfg, curriculum)
     if env_cfg.task.blind:
         return _fail(f"--task {task!r} is blind: the depth student replaces a teacher's scandots")
     if (1, *env_cfg.depth.out_size) != DEPTH_SHAPE:
@@ -243,7 +246,8 @@ def run_student(args) -> int:
     print(f"[xp_engine.train --student] task={task} teacher={args.teacher} heading={heading} num_envs={num_envs} "
           f"iterations={iters} steps/iteration={cfg.num_steps_per_env} updates/iteration={cfg.updates_per_window} "
           f"heading_loss={cfg.yaw_loss_coef:g} latent_loss={cfg.latent_loss_coef:g} "
-          f"encoder_proprio={cfg.encoder_proprio} mts_threshold={cfg.mts_threshold_rad:g} device={device} "
+          f"encoder_proprio={cfg.encoder_proprio} mts_threshold={cfg.mts_threshold_rad:g} "
+          f"curriculum={env_cfg.task.curriculum} device={device} "
           f"log_dir={log_dir}", flush=True)
     t0 = time.perf_counter()
     env = ParkourEnv(env_cfg)

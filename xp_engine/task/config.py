@@ -26,6 +26,9 @@ __all__ = [
     "smoke",
 ]
 
+CURRICULUM_MODES = ("adaptive", "uniform")
+"""``TaskCfg.curriculum``: adaptive (the reference: levels move with the distance walked), uniform (every reset
+draws its level uniformly over all rows: the whole difficulty range whatever the policy does)."""
 POSITIVE_TERMS = ("tracking_goal_vel", "tracking_base_vel", "tracking_yaw", "handstand")
 """Reward terms whose scale must be >= 0 (the term function returns a reward)."""
 PENALTY_TERMS = (
@@ -161,6 +164,9 @@ class TaskCfg:
     """Terminate when the base world z drops below this [m] (ground at 0, pits below)."""
 
     # --- curriculum ---
+    curriculum: str = "adaptive"
+    """How levels move at a reset (``CURRICULUM_MODES``): adaptive (the reference), uniform (a fresh uniform draw
+    over all rows, initial levels too; e.g. to distil a student over the evaluation's whole range)."""
     curriculum_promote_frac: float = 0.8
     """Move up a level when the distance walked exceeds this fraction of v_cmd * episode_length_s."""
     curriculum_demote_frac: float = 0.4
@@ -264,6 +270,8 @@ class TaskCfg:
             raise ValueError(
                 f"TaskCfg.policy_dt_s ({self.policy_dt_s}) exceeds episode_length_s ({self.episode_length_s})"
             )
+        if self.curriculum not in CURRICULUM_MODES:
+            raise ValueError(f"TaskCfg.curriculum must be one of {CURRICULUM_MODES}, got {self.curriculum!r}")
         if not (0.0 <= self.curriculum_demote_frac < self.curriculum_promote_frac):
             raise ValueError(
                 "TaskCfg.curriculum_demote_frac must satisfy 0 <= demote < promote, got "

@@ -3,7 +3,8 @@
 At an env's reset, with T the episode length [s] and dist the xy distance from the env's spawn origin:
 promote (+1) if dist > promote_frac * v_cmd * T, demote (-1) if dist < demote_frac * v_cmd * T (reference 0.8 and
 0.4, so 6-16 m for v_cmd in [0.3, 0.8]). Both comparisons are strict, so dist exactly on a threshold stays. A level
-that reaches ``num_levels`` is resampled uniformly in [0, num_levels); levels never go below 0.
+that reaches ``num_levels`` is resampled uniformly in [0, num_levels); levels never go below 0. Mode ``uniform``
+(``TaskCfg.curriculum``) draws every reset env's level uniformly in [0, num_levels) instead.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ def update_levels(
     demote_frac: float,
     num_levels: int,
     generator: torch.Generator | None = None,
+    mode: str = "adaptive",
 ) -> torch.Tensor:
     """New terrain levels after a reset; envs outside ``reset_mask`` keep theirs.
 
@@ -37,6 +39,7 @@ def update_levels(
         num_levels: Number of terrain rows (10).
         generator: RNG for the resampled levels (on the tensors' device; ``None`` = the default generator,
             which is the graph-capture-safe choice on CUDA).
+        mode: ``adaptive`` (the rule above) or ``uniform`` (a uniform draw for every reset env).
 
     Returns:
         New levels, shape [N], same dtype as ``levels`` (a fresh tensor; copy it into the state buffer).
@@ -48,7 +51,12 @@ def update_levels(
     random_level = torch.randint(
         0, num_levels, levels.shape, generator=generator, device=levels.device, dtype=levels.dtype
     )
-    moved = torch.where(moved >= num_levels, random_level, moved.clamp(min=0))
+    if mode == "uniform":
+        moved = random_level
+    elif mode == "adaptive":
+        moved = torch.where(moved >= num_levels, random_level, moved.clamp(min=0))
+    else:
+        raise ValueError(f"curriculum mode must be 'adaptive' or 'uniform', got {mode!r}")
     return torch.where(reset_mask, moved, levels)
 
 

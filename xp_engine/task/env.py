@@ -71,7 +71,8 @@ class ParkourEnv(VecEnv):
         # Terrain assignment (host, build time): columns fixed per env, levels from the curriculum.
         gen_cpu = torch.Generator().manual_seed(cfg.seed)
         cols = assign_columns(n, tm.num_cols)
-        levels = initial_levels(n, min(tc.max_init_level, tm.num_rows - 1), generator=gen_cpu)
+        top = tm.num_rows - 1 if tc.curriculum == "uniform" else min(tc.max_init_level, tm.num_rows - 1)
+        levels = initial_levels(n, top, generator=gen_cpu)
         sim = self.sim = PhysicsCore(cfg.sim, terrain=tm, spawn_xyz_m=tm.spawn_xyz_m[levels.numpy(), cols.numpy()])
         timer.mark("sim")
         dev = self.device = sim.torch_device
@@ -250,7 +251,7 @@ class ParkourEnv(VecEnv):
             dist = torch.linalg.vector_norm(self.sim.root_pos_w[:, :2] - self.env_origin_w[:, :2], dim=1)
             new = update_levels(self.terrain_levels, torch.nan_to_num(dist, nan=0.0), self.task.v_cmd,
                                 tc.episode_length_s, mask, tc.curriculum_promote_frac, tc.curriculum_demote_frac,
-                                self.num_levels, generator=self.gen)
+                                self.num_levels, generator=self.gen, mode=tc.curriculum)
             self.terrain_levels.copy_(new)
             self.task.end_episodes(mask, fell)
         lv, cl = self.terrain_levels, self.terrain_cols

@@ -108,6 +108,25 @@ def obs_contract(cfg: EnvCfg) -> ObsContract:
     return groups if cfg.depth is None else groups + depth_groups(cfg.depth.out_size)
 
 
+def with_curriculum(cfg: EnvCfg, mode: str) -> EnvCfg:
+    """Copy of ``cfg`` whose terrain levels move by ``mode`` (``TaskCfg.curriculum``: adaptive or uniform)."""
+    return dataclasses.replace(cfg, task=dataclasses.replace(cfg.task, curriculum=mode))
+
+
+def saved_curriculum(checkpoint_path: str) -> str | None:
+    """The ``TaskCfg.curriculum`` that the run folder of ``checkpoint_path`` recorded in its ``config.json``, or
+    None (no readable config, or one written before the field existed)."""
+    import json
+    import os
+
+    try:
+        with open(os.path.join(os.path.dirname(os.path.abspath(checkpoint_path)), "config.json")) as f:
+            mode = json.load(f)["env"]["task"]["curriculum"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return mode if isinstance(mode, str) else None
+
+
 def with_overrides(cfg: EnvCfg, **sim_overrides) -> EnvCfg:
     """Copy of ``cfg`` with SimCfg fields replaced (e.g. ``num_envs``, ``device``)."""
     return dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, **sim_overrides))
