@@ -241,3 +241,29 @@ def test_a_walls_setting_that_is_not_a_bool_is_refused():
     for bad in ("False", 0, None):
         with pytest.raises(ValueError, match="SimCfg.terrain_walls must be True or False"):
             SimCfg(terrain_walls=bad)
+
+
+def test_probe_spacing_sets_the_box_lattice_of_the_physics_core():
+    """SimCfg.probe_spacing_m: the robot boxes' probe points lie at most that far apart (default: one terrain cell);
+    a spacing that is not a positive distance is refused naming the field."""
+    from xp_engine.sim.config import SimCfg
+    from xp_engine.sim.physics import PhysicsCore
+    from xp_engine.terrain.map import flat_map
+
+    tm = flat_map(size_m=2.0, cell_m=CELL)
+    counts = {}
+    for spacing in (None, 0.02):
+        pc = PhysicsCore(SimCfg(num_envs=1, device="cpu", probe_spacing_m=spacing), terrain=tm).probe_contacts
+        shape, local = pc.probes["shape"].numpy(), pc.probes["local"].numpy()
+        counts[spacing] = len(shape)
+        limit = CELL if spacing is None else spacing
+        for s in np.unique(shape):
+            pts = local[shape == s].astype(np.float64)
+            if len(pts) < 2:
+                continue  # a sphere: one probe
+            d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(pts)) * 1e9
+            assert d.min(axis=1).max() <= limit + 1e-6, (s, spacing)  # every probe has a neighbour within the limit
+    assert counts[0.02] > 2 * counts[None]
+    for bad in (0.0, -0.01, float("nan"), "1cm"):
+        with pytest.raises(ValueError, match="SimCfg.probe_spacing_m must be None or a distance > 0"):
+            SimCfg(probe_spacing_m=bad)

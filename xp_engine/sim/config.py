@@ -69,6 +69,10 @@ class SimCfg:
     against that mesh (``kernels.hfield_contacts``), ``newton`` collides with the mesh itself, ``mujoco`` with a
     floor heightfield plus static wall boxes (``sim/terrain_shapes.py``, ``terrain/walls.py``). False: every path
     collides with the map's heightfield as it is."""
+    probe_spacing_m: float | None = None
+    """``probes`` path: the largest distance between neighbouring probe points on a robot box's surface [m]
+    (``kernels.hfield_contacts.shape_probes``); None: one terrain cell (5 cm). Closer points let less of a terrain
+    edge pass between them into the box, at more probes per robot."""
     contact_gap_m: float = 0.005
     """Contact detection gap [m]: pairs closer than this become (inactive) MuJoCo contacts. Newton's default 0.1 m
     multiplies the contact count (a folded A1 leg has ~70 candidate contacts within 10 cm) and the solver cost."""
@@ -139,6 +143,9 @@ class SimCfg:
         for name in ("terrain_walls", "cap_contacts_per_world", "cylinders_as_capsules", "use_cuda_graph"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"SimCfg.{name} must be True or False, got {getattr(self, name)!r}")
+        if self.probe_spacing_m is not None and not (isinstance(self.probe_spacing_m, (int, float))
+                                                     and 0 < self.probe_spacing_m < float("inf")):
+            raise ValueError(f"SimCfg.probe_spacing_m must be None or a distance > 0 [m], got {self.probe_spacing_m!r}")
         if not (self.contact_gap_m >= 0):
             raise ValueError(f"SimCfg.contact_gap_m must be >= 0 [m], got {self.contact_gap_m}")
         if self.pd_mode not in PD_MODES:

@@ -282,7 +282,7 @@ class PhysicsCore:
             self.probe_contacts = ProbeContacts(self.model, self.terrain, self.solver.get_max_contact_count(),
                                                 cfg.contact_gap_m, self.num_envs, self.device,
                                                 max_per_world=cfg.nconmax if cfg.cap_contacts_per_world else None,
-                                                walls=cfg.terrain_walls)
+                                                walls=cfg.terrain_walls, probe_spacing_m=cfg.probe_spacing_m)
             self.pipeline, self.contacts = None, self.probe_contacts.contacts
         else:
             self._build_pipeline(newton)

@@ -20,10 +20,11 @@ class ProbeContacts:
     (each world's contacts at the last detection before the per-world cap, and 1 where the cap dropped some).
 
     ``max_per_world``: contacts one world may write (None: no per-world cap, any share of ``capacity``); ``walls``:
-    the reference mesh's vertical faces at jumps (``SimCfg.terrain_walls``), else the plain grid's ramps."""
+    the reference mesh's vertical faces at jumps (``SimCfg.terrain_walls``), else the plain grid's ramps;
+    ``probe_spacing_m``: the box probes' lattice spacing (``SimCfg.probe_spacing_m``; None: the terrain cell)."""
 
     def __init__(self, model, terrain: TerrainMap, capacity: int, gap_m: float, num_envs: int, device: str,
-                 max_per_world: int | None = None, walls: bool = True):
+                 max_per_world: int | None = None, walls: bool = True, probe_spacing_m: float | None = None):
         import newton
 
         from xp_engine.sim.shapes import geo_kind_names
@@ -41,8 +42,9 @@ class ProbeContacts:
         self.terrain_shape = int(np.flatnonzero(kinds == int(newton.GeoType.HFIELD))[0])
         self.terrain_margin = float(model.shape_margin.numpy()[self.terrain_shape])
         self.shape_margin = model.shape_margin
+        spacing_m = terrain.cell_m if probe_spacing_m is None else float(probe_spacing_m)
         table = HC.build_probes(robot_shapes, kind_names, model.shape_scale.numpy(), model.shape_transform.numpy(), body,
-                                terrain.cell_m)
+                                spacing_m)
         self.probes = {"shape": wp.array(table["shape"], dtype=wp.int32, device=device),
                        "body": wp.array(table["body"], dtype=wp.int32, device=device),
                        "local": wp.array(table["local"], dtype=wp.vec3, device=device),
