@@ -386,6 +386,23 @@ def test_unreadable_and_student_checkpoints_are_named_before_the_env_build(tmp_p
     assert not (tmp_path / "out").exists()
 
 
+def test_a_file_outside_any_run_folder_is_named_for_what_it_is(tmp_path, capsys, no_env_build):
+    """Text, or a student's checkpoint, with no run config beside it: the error says what the file is, not that
+    --task is missing (--task would not make it loadable)."""
+    from xp_engine.evaluate import main
+
+    lone = tmp_path / "lone.pt"
+    lone.write_text("hello")
+    for extra in ([], ["--task", "smoke"]):
+        assert main(["--checkpoint", str(lone), *TINY, *extra, "--out", str(tmp_path / "out")]) == 2
+        line = one_line_error(capsys)
+        assert "cannot be read" in line and str(lone) in line and "--task" not in line and "config.json" not in line
+    torch.save({"meta": {"kind": "depth_student"}, "student_state_dict": {}}, lone)
+    assert main(["--checkpoint", str(lone), *TINY, "--out", str(tmp_path / "out")]) == 2
+    assert "is a depth-student checkpoint" in (line := one_line_error(capsys)) and "--task" not in line
+    assert not (tmp_path / "out").exists()
+
+
 def test_ramps_option_turns_the_walls_off_in_every_contact_path():
     from types import SimpleNamespace
 

@@ -195,6 +195,31 @@ def test_checkpoint_is_data_and_foreign_ones_are_refused(tmp_path, env, capsys):
         read_checkpoint(str(tmp_path / "foreign.pt"))
 
 
+def test_short_random_files_are_one_value_error_each(tmp_path):
+    """Short text and random bytes (16 of them, and 1..64; some with a pickle header), which torch's unpickler
+    answers with IndexError, KeyError, struct.error and the like: both checkpoint readers raise one ValueError
+    naming the file, for every one of them (seeded, so the same inputs each run)."""
+    import random
+
+    from xp_engine.learning.distill import read_student_checkpoint
+    from xp_engine.learning.runner import read_checkpoint
+
+    rng = random.Random(38)
+    contents = [b"hello", b"hello\n", bytes(range(16)), bytes(range(240, 256))]
+    for k in range(150):
+        body = rng.randbytes(16 if k % 3 == 0 else rng.randint(1, 64))
+        contents.append(b"\x80" + bytes([rng.randint(2, 5)]) + body if k % 2 else body)
+    path = tmp_path / "short.pt"
+    for content in contents:
+        path.write_bytes(content)
+        for read in (read_checkpoint, read_student_checkpoint):
+            with pytest.raises(ValueError) as info:
+                read(str(path))
+            text = str(info.value)
+            assert str(path) in text and "\n" not in text, (content, text)
+            assert "cannot be read" in text or "pickled" in text or "not an xp_engine" in text, (content, text)
+
+
 def _recorded_inputs(env, steps=3):
     out = []
     for _ in range(steps):

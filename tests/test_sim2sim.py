@@ -346,3 +346,16 @@ def test_unwritable_out_is_refused_before_the_trial(tmp_path, capsys, monkeypatc
     assert main(["--policy", str(policy), "--out", str(blocker / "out")]) == 2
     assert "--out" in (line := _one_line_error(capsys)) and "is a file, not a folder" in line
     assert blocker.read_text() == "not a folder"
+
+
+def test_a_named_out_is_checked_before_a_shipped_policy_is_resolved(tmp_path, capsys, monkeypatch):
+    """A shipped policy's export is rebuilt on first use (an env build): an --out that cannot be written stops the
+    run before that, and before any policy file is loaded."""
+    monkeypatch.setattr("xp_engine.pretrained.resolve", lambda *a, **k: pytest.fail("policy resolved"))
+    monkeypatch.setattr("xp_engine.sim2sim.policy.load_exported_policy", lambda *a, **k: pytest.fail("policy loaded"))
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["--policy", "pretrained:teacher", "--out", str(blocker / "out")]) == 2
+    line = _one_line_error(capsys)
+    assert line.startswith(f"error: --out '{blocker / 'out'}'") and "is a file, not a folder" in line
+    assert blocker.read_text() == "not a folder"

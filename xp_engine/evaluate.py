@@ -269,6 +269,11 @@ def evaluate_policy(name: str, path: str, args, *, make_policy=None) -> dict:
         run = {**read_policy_run(path, args.task), "mode": mode,
                "student_heading": getattr(args, "student_heading", "prediction")}
     except ValueError as err:
+        if make_policy is None:  # a file that is no policy at all says so, not which run config it lacks
+            try:
+                check_policy_file(path)
+            except ValueError as bad:
+                raise EvalError(str(bad)) from None
         raise EvalError(str(err)) from None
     task = args.task or run.get("task")
     if task is None:

@@ -88,6 +88,10 @@ def run(args: argparse.Namespace) -> dict:
         raise Sim2SimError(f"--friction must be a finite coefficient >= 0, got {args.friction}")
     if args.v_cmd is not None and not (math.isfinite(args.v_cmd) and args.v_cmd > 0):
         raise Sim2SimError(f"--v-cmd must be a speed > 0 [m/s], got {args.v_cmd}")
+    if args.out:  # a named folder is checked before a shipped policy's export is rebuilt or the policy loaded
+        why = dir_problem(args.out)
+        if why:
+            raise Sim2SimError(f"--out {args.out!r}: {why}")
     from xp_engine.pretrained import is_pretrained, resolve
 
     if is_pretrained(args.policy):  # a shipped policy: the teacher's export is rebuilt from its weights once
