@@ -401,3 +401,21 @@ def test_graph_update_falls_back_to_eager_steps_when_the_capture_fails(env, caps
         torch.testing.assert_close(b, a, rtol=1e-5, atol=1e-6)
     for key in ("value", "surrogate", "kl", "estimator"):
         assert fallback[key] == pytest.approx(eager[key], rel=1e-4, abs=1e-7)
+
+
+def test_run_config_errors_say_what_is_wrong(tmp_path):
+    """A corrupt config.json is reported as corrupt (not as missing), with or without --task; a checkpoint with none
+    beside it is told where its settings are, not to pass --task; an export with --task needs none."""
+    from xp_engine.learning.policy_io import run_config_for
+
+    ckpt = tmp_path / "model_0.pt"
+    ckpt.write_bytes(b"x")
+    for task in (None, "smoke"):
+        with pytest.raises(ValueError, match="network settings are in the config.json") as err:
+            run_config_for(ckpt, jit=False, task=task)
+        assert "pass --task" not in str(err.value)
+    assert run_config_for(ckpt, jit=True, task="smoke") == {"path": str(ckpt)}
+    (tmp_path / "config.json").write_text("{")
+    for jit, task in ((False, None), (False, "smoke"), (True, "smoke")):
+        with pytest.raises(ValueError, match="config.json' does not parse as JSON"):
+            run_config_for(ckpt, jit=jit, task=task)

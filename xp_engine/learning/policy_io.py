@@ -78,6 +78,11 @@ def ppo_cfg_from_dict(d: dict) -> PPOCfg:
     return PPOCfg(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
+class MissingRunConfig(ValueError):
+    """No ``config.json`` / ``policy_io.json`` beside a policy file (one that is there but unreadable is a plain
+    ValueError)."""
+
+
 def read_run_config(policy_path: str | os.PathLike) -> dict:
     """The run's ``config.json`` (task, ppo) for a checkpoint in a run folder, or for ``exported/policy.pt`` the
     ``policy_io.json`` beside it. ValueError naming the missing file otherwise (or the policy file, when it does
@@ -94,8 +99,8 @@ def read_run_config(policy_path: str | os.PathLike) -> dict:
             if not isinstance(run, dict):
                 raise ValueError(f"{str(cand)!r} must hold a JSON object, got {type(run).__name__}")
             return {"path": str(cand), **run}
-    raise ValueError(f"no {RUN_CONFIG_FILE} or {POLICY_IO_FILE} next to {str(p)!r}: pass --task, or keep the policy "
-                     "in the run folder that xp_engine.train wrote")
+    raise MissingRunConfig(f"no {RUN_CONFIG_FILE} or {POLICY_IO_FILE} next to {str(p)!r}: keep the policy in the run "
+                           "folder that xp_engine.train wrote (an export also runs with --task)")
 
 
 def is_torchscript(path: str | os.PathLike) -> bool:
@@ -133,11 +138,11 @@ def run_config_for(path: str | os.PathLike, jit: bool, task: str | None) -> dict
     input groups default), while a checkpoint still does (its network settings are there, not in the task)."""
     try:
         return read_run_config(path)
-    except ValueError:
-        if task is None:
-            raise
-        if jit:
+    except MissingRunConfig:
+        if jit and task is not None:
             return {"path": str(path)}
+        if jit:
+            raise
         raise ValueError(f"no {RUN_CONFIG_FILE} next to checkpoint {str(path)!r}: its network settings are in the "
                          f"{RUN_CONFIG_FILE} of the run folder xp_engine.train wrote (--task does not give them); "
                          "keep the checkpoint there, or pass its exported/policy.pt") from None
