@@ -11,7 +11,7 @@ import pytest
 
 from xp_engine.terrain.map import TerrainMap, flat_map
 from xp_engine.terrain.mesh import heightfield_to_mesh
-from xp_engine.terrain.walls import merge_rectangles, wall_boxes, wall_squares
+from xp_engine.terrain.walls import HFIELD_BASE_M, merge_rectangles, wall_boxes, wall_squares
 from walls_course import CELL, VS, course_heights
 
 TOE_R = 0.02  # the A1 foot sphere
@@ -314,6 +314,8 @@ def test_the_physics_core_builds_the_terrain_its_path_needs(path, walls):
     else:
         assert list(kinds) == [int(newton.GeoType.HFIELD)]
     assert labels[0] == "terrain"
+    if kinds[0] == int(newton.GeoType.HFIELD):  # MuJoCo's heightfield stands on a solid base, as in plain MuJoCo
+        assert core.solver.mj_model.hfield_size[0][3] == pytest.approx(HFIELD_BASE_M)
     core.step()  # builds, steps
     assert torch_finite(core.root_pos_w)
 

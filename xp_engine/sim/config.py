@@ -62,6 +62,9 @@ class SimCfg:
     cylinders_as_capsules: bool = True
     """Collide the robot file's cylinders (the A1's hip and shoulder) as capsules of the same radius and axis
     length, as the reference does (Isaac Gym ``replace_cylinder_with_capsule``)."""
+    leg_boxes_as_capsules: bool = False
+    """Collide the legs' boxes (the reference's thigh and calf boxes) as capsules along each box's long axis, of
+    the box's length and of radius its larger cross-section half extent; the trunk box and the foot spheres stay."""
     terrain_walls: bool = True
     """Every contact path: the terrain as the reference's mesh has it, with vertical faces where neighbouring cells
     differ by more than 1.5 cells' height (0.075 m at 5 cm cells; hurdles, steps, gap edges, stone sides), instead
@@ -140,7 +143,8 @@ class SimCfg:
                              f" got {self.collide_every_substeps!r}")
         if not isinstance(self.triangle_pairs_per_shape, int) or self.triangle_pairs_per_shape < 1:
             raise ValueError(f"SimCfg.triangle_pairs_per_shape must be an integer >= 1, got {self.triangle_pairs_per_shape!r}")
-        for name in ("terrain_walls", "cap_contacts_per_world", "cylinders_as_capsules", "use_cuda_graph"):
+        for name in ("terrain_walls", "cap_contacts_per_world", "cylinders_as_capsules", "leg_boxes_as_capsules",
+                     "use_cuda_graph"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"SimCfg.{name} must be True or False, got {getattr(self, name)!r}")
         if self.probe_spacing_m is not None and not (isinstance(self.probe_spacing_m, (int, float))

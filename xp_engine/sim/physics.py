@@ -63,6 +63,19 @@ def _load_robot(builder, path: Path, cfg: SimCfg) -> None:
         raise ValueError(f"SimCfg.robot_file {str(path)!r} could not be imported: {err}") from err
 
 
+def box_as_capsule(half_extents) -> tuple[str, tuple[float, float, float], tuple[float, float, float, float]]:
+    """The capsule standing for a box of ``half_extents`` (x, y, z) [m] in its shape frame (``leg_boxes_as_capsules``):
+    ("capsule", (radius, half height of the axis segment, 0), quaternion xyzw that turns the capsule's local z onto
+    the box's longest axis). Radius: the larger half extent across that axis; the capsule spans the box's length."""
+    h = [float(v) for v in half_extents[:3]]
+    axis = int(np.argmax(h))
+    radius = max(h[i] for i in range(3) if i != axis)
+    half_height = max(h[axis] - radius, 0.0)
+    c = float(np.sqrt(0.5))
+    rot = {0: (0.0, c, 0.0, c), 1: (-c, 0.0, 0.0, c), 2: (0.0, 0.0, 0.0, 1.0)}[axis]  # z -> x, z -> y, none
+    return "capsule", (radius, half_height, 0.0), rot
+
+
 class PhysicsCore:
     """N robots over one terrain; ``step()`` advances one policy step (``decimation`` substeps) as one graph.
 
@@ -197,6 +210,15 @@ class PhysicsCore:
             for s in range(robot.shape_count):
                 if int(robot.shape_type[s]) == int(newton.GeoType.CYLINDER):
                     robot.shape_type[s] = newton.GeoType.CAPSULE
+        if cfg.leg_boxes_as_capsules:
+            for s in range(robot.shape_count):
+                b = robot.shape_body[s]
+                if int(robot.shape_type[s]) == int(newton.GeoType.BOX) and b != 0 and b not in self.foot_bodies:
+                    kind, scale, rot = box_as_capsule(robot.shape_scale[s])
+                    tf = robot.shape_transform[s]
+                    robot.shape_transform[s] = wp.transform(wp.transform_get_translation(tf),
+                                                            wp.mul(wp.transform_get_rotation(tf), wp.quat(*rot)))
+                    robot.shape_type[s], robot.shape_scale[s] = newton.GeoType.CAPSULE, scale
         for s in range(robot.shape_count):
             body = robot.shape_body[s]
             size = robot.shape_scale[s]

@@ -20,7 +20,7 @@ import warp as wp
 
 from xp_engine.terrain.map import TerrainMap
 from xp_engine.terrain.mesh import heightfield_to_mesh
-from xp_engine.terrain.walls import wall_boxes
+from xp_engine.terrain.walls import HFIELD_BASE_M, wall_boxes
 
 MAX_WALL_BOXES = 5000
 """Most wall boxes the ``mujoco`` path takes. MuJoCo Warp lists every geom pair of the model when it builds
@@ -71,7 +71,10 @@ def add_terrain_shapes(scene, terrain: TerrainMap, contact_path: str, walls: boo
                          "map (an evaluation course needs about 1,000), contact_path='probes' or 'newton' (walls "
                          "without boxes), or terrain_walls=False (the heightfield's one-cell ramps)")
     hf, xf = terrain_heightfield(terrain, None if boxes is None else boxes.floor_m)
-    shapes = [scene.add_shape_heightfield(xform=xf, heightfield=hf, cfg=cfg, label="terrain")]
+    if not scene.has_custom_attribute("mujoco:hfield_base"):  # SolverMuJoCo reads the heightfield's base from it
+        newton.solvers.SolverMuJoCo.register_custom_attributes(scene)
+    shapes = [scene.add_shape_heightfield(xform=xf, heightfield=hf, cfg=cfg, label="terrain",
+                                          custom_attributes={"mujoco:hfield_base": HFIELD_BASE_M})]
     for k in range(boxes.count if boxes is not None else 0):
         (hx, hy, hz), centre = boxes.half_m[k], boxes.center_m[k]
         shapes.append(scene.add_shape_box(-1, xform=wp.transform(tuple(centre), wp.quat_identity()), hx=hx, hy=hy,

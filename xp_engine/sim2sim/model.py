@@ -29,12 +29,10 @@ import torch
 from xp_engine.sim.robot import FOOT_LINK_NAMES, JOINT_NAMES, TRUNK_BODY, a1_urdf_path
 from xp_engine.sim2sim.task import RobotState
 from xp_engine.terrain.map import TerrainMap
-from xp_engine.terrain.walls import MERGE_TOL_M, wall_boxes
+from xp_engine.terrain.walls import HFIELD_BASE_M, MERGE_TOL_M, wall_boxes
 
 INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST, "euler": mujoco.mjtIntegrator.mjINT_EULER,
                "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT, "rk4": mujoco.mjtIntegrator.mjINT_RK4}
-HFIELD_BASE_M = 1.0
-"""Thickness [m] of the heightfield's solid base below its lowest sample."""
 _URDF_MUJOCO_TAG = '<mujoco><compiler fusestatic="false" discardvisual="true" balanceinertia="false"/></mujoco>'
 
 

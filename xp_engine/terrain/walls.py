@@ -27,6 +27,12 @@ import numpy as np
 from xp_engine.terrain.map import TerrainMap
 from xp_engine.terrain.mesh import REFERENCE_MAX_SLOPE, jump_units, vertex_moves
 
+HFIELD_BASE_M = 1.0
+"""Thickness [m] of a MuJoCo heightfield's solid base below its lowest sample (the asset's fourth size), in plain
+MuJoCo and on the batched ``mujoco`` path alike. MuJoCo collides a convex geom with a heightfield cell by cell, each
+cell a prism from the base up to the surface; with a thin base (Newton's default 0.1 mm) a box or capsule that
+sinks a few mm into ground at the lowest level is nearer the prism's bottom than its top and is pushed down
+through it."""
 MERGE_TOL_M = 0.02
 """Default spread [m] of the square tops one box may take (its top is the middle of their range)."""
 FOOTING_M = 0.05
