@@ -338,3 +338,22 @@ def test_the_mujoco_path_refuses_more_wall_boxes_than_mujoco_warp_takes(monkeypa
         terrain_shapes.add_terrain_shapes(newton.ModelBuilder(), tm, "mujoco", True, 1.0)
     for path, walls in (("mujoco", False), ("newton", True), ("probes", True)):
         assert terrain_shapes.add_terrain_shapes(newton.ModelBuilder(), tm, path, walls, 1.0)
+
+
+def test_leg_boxes_become_capsules_along_their_long_axis():
+    """SimCfg.leg_boxes_as_capsules: a box becomes the capsule of its length along its longest axis, radius its
+    larger cross-section half extent (the A1's calf box 0.2 x 0.016 x 0.016: r 8 mm, segment half 92 mm)."""
+    import warp as wp
+
+    from xp_engine.sim.config import SimCfg
+    from xp_engine.sim.physics import box_as_capsule
+
+    for half, axis in (((0.1, 0.008, 0.008), 0), ((0.008, 0.1, 0.012), 1), ((0.0123, 0.017, 0.1), 2)):
+        kind, (r, hh, _), rot = box_as_capsule(half)
+        others = [h for i, h in enumerate(half) if i != axis]
+        assert kind == "capsule" and r == pytest.approx(max(others)) and hh + r == pytest.approx(half[axis])
+        z = np.array(wp.quat_rotate(wp.quat(*rot), wp.vec3(0.0, 0.0, 1.0)))
+        np.testing.assert_allclose(np.abs(z), np.eye(3)[axis], atol=1e-6)
+    assert SimCfg().leg_boxes_as_capsules is False
+    with pytest.raises(ValueError, match="SimCfg.leg_boxes_as_capsules must be True or False"):
+        SimCfg(leg_boxes_as_capsules="yes")
