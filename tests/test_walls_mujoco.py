@@ -357,3 +357,35 @@ def test_leg_boxes_become_capsules_along_their_long_axis():
     assert SimCfg().leg_boxes_as_capsules is False
     with pytest.raises(ValueError, match="SimCfg.leg_boxes_as_capsules must be True or False"):
         SimCfg(leg_boxes_as_capsules="yes")
+
+
+def test_legs_off_the_heightfield_keep_the_wall_boxes():
+    """SimCfg.legs_on_heightfield=False (mujoco path): MuJoCo's masks let the thighs and calves meet the wall boxes
+    but not the floor heightfield; the feet and the trunk meet both; robot shapes never meet each other."""
+    import mujoco
+
+    from xp_engine.sim.config import SimCfg
+    from xp_engine.sim.physics import PhysicsCore
+
+    tm = flat_map(size_m=3.0, cell_m=CELL)
+    h = tm.heights_m.copy()
+    h[h.shape[0] // 2:, :] = 0.2
+    tm = dataclasses.replace(tm, heights_m=h, vertical_step_m=VS)
+    core = PhysicsCore(SimCfg(num_envs=1, device="cpu", contact_path="mujoco", legs_on_heightfield=False), terrain=tm)
+    m = core.solver.mj_model
+
+    def meets(g1, g2):
+        return bool((m.geom_contype[g1] & m.geom_conaffinity[g2]) | (m.geom_contype[g2] & m.geom_conaffinity[g1]))
+
+    hfield = [g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_HFIELD]
+    boxes = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 0 and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
+    robot = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g]): g for g in range(m.ngeom)
+             if m.geom_bodyid[g] != 0}
+    assert len(hfield) == 1 and boxes
+    legs = [g for name, g in robot.items() if name.endswith(("_upper", "_lower"))]
+    full = [g for name, g in robot.items() if name.endswith(("_toe", "trunk"))]
+    assert len(legs) == 8 and len(full) == 5
+    assert not any(meets(g, hfield[0]) for g in legs) and all(meets(g, b) for g in legs for b in boxes)
+    assert all(meets(g, hfield[0]) and meets(g, boxes[0]) for g in full)
+    assert not any(meets(a, b) for a in robot.values() for b in robot.values())
+    assert SimCfg().legs_on_heightfield is True

@@ -62,6 +62,11 @@ class SimCfg:
     cylinders_as_capsules: bool = True
     """Collide the robot file's cylinders (the A1's hip and shoulder) as capsules of the same radius and axis
     length, as the reference does (Isaac Gym ``replace_cylinder_with_capsule``)."""
+    legs_on_heightfield: bool = True
+    """``mujoco`` path: the legs (every robot shape but the feet and the trunk) collide with the floor heightfield as
+    well as with the wall boxes. False: with the wall boxes only (MuJoCo contype/conaffinity masks), the feet and the
+    trunk with both; MuJoCo Warp's box- and capsule-heightfield contacts push legs above the ground down
+    (docs/results.md), a leg then meets the ground at the obstacles' walls and tops only."""
     leg_boxes_as_capsules: bool = False
     """Collide the legs' boxes (the reference's thigh and calf boxes) as capsules along each box's long axis, of
     the box's length and of radius its larger cross-section half extent; the trunk box and the foot spheres stay."""
@@ -144,6 +149,7 @@ class SimCfg:
         if not isinstance(self.triangle_pairs_per_shape, int) or self.triangle_pairs_per_shape < 1:
             raise ValueError(f"SimCfg.triangle_pairs_per_shape must be an integer >= 1, got {self.triangle_pairs_per_shape!r}")
         for name in ("terrain_walls", "cap_contacts_per_world", "cylinders_as_capsules", "leg_boxes_as_capsules",
+                     "legs_on_heightfield",
                      "use_cuda_graph"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"SimCfg.{name} must be True or False, got {getattr(self, name)!r}")

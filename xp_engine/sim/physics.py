@@ -154,6 +154,7 @@ class PhysicsCore:
         self.shapes_per_env = robot.shape_count
         self._newton = newton
         self._set_contact_priority()
+        self._set_leg_terrain_masks()
         self._set_joint_limit_solref()
         self._build_solver(newton)
         timer.mark("solver")
@@ -243,6 +244,35 @@ class PhysicsCore:
         p = priority.numpy()
         p[: self.num_envs * self.shapes_per_env] = 1 if self.cfg.friction_combine == "average" else 0
         priority.assign(p)
+
+    def _set_leg_terrain_masks(self) -> None:
+        """``SimCfg.legs_on_heightfield=False`` on the ``mujoco`` path: MuJoCo masks by which the legs collide with the
+        wall boxes only. Heightfield contype 1, wall boxes 2 (conaffinity 0); feet and trunk conaffinity 3, other
+        colliding robot shapes 2 (contype 0: robots never collide with each other)."""
+        if self.cfg.legs_on_heightfield or self.cfg.contact_path != "mujoco" or self.terrain is None:
+            return
+        attrs = getattr(self.model, "mujoco", None)
+        contype, conaff = getattr(attrs, "contype", None), getattr(attrs, "conaffinity", None)
+        domain = getattr(attrs, "collision_mask_domain", None)  # one domain: Newton keeps the masks as given
+        if contype is None or conaff is None or domain is None:
+            raise RuntimeError("the Newton model has no mujoco.contype / conaffinity / collision_mask_domain attributes "
+                               "(Newton upgrade?): "
+                               "SimCfg.legs_on_heightfield=False needs them")
+        import newton
+
+        flags = self.model.shape_flags.numpy()
+        collide = (flags & int(newton.ShapeFlags.COLLIDE_SHAPES)) != 0
+        body = self.model.shape_body.numpy()
+        ct, ca = np.zeros(len(flags), np.int32), np.zeros(len(flags), np.int32)
+        n_robot = self.num_envs * self.shapes_per_env
+        local_body = body[:n_robot] % self.bodies_per_env
+        full = (local_body == 0) | np.isin(local_body, self.foot_bodies)  # trunk and feet: floor and boxes
+        ca[:n_robot] = np.where(collide[:n_robot], np.where(full, 3, 2), 0)
+        ct[self.terrain_shapes[0]] = 1
+        ct[list(self.terrain_shapes[1:])] = 2
+        contype.assign(ct)
+        conaff.assign(ca)
+        domain.assign(np.zeros(len(flags), domain.numpy().dtype))
 
     def _set_joint_limit_solref(self) -> None:
         """``SimCfg.joint_limit_solref``: every limited joint gets this raw MuJoCo (timeconst, damping ratio) instead
