@@ -109,3 +109,14 @@ def test_packed_student_is_compact_and_rebuilds_its_export(smoke_teacher_ckpt, t
     torch.save({"format": "something else"}, root / "student" / "weights.pt")
     with pytest.raises(ValueError, match="is not a compact student"):
         pretrained.resolve("pretrained:student")
+
+
+def test_a_teacher_of_another_task_is_refused_naming_the_task_given(smoke_teacher_ckpt, tmp_path, capsys):
+    """--student --task parkour_teacher maps to the student task parkour_student; the refusal names both."""
+    code = train.main(["--student", "--teacher", smoke_teacher_ckpt, "--task", "parkour_teacher", "--num-envs", "2",
+                       "--device", "cpu", "--log-dir", str(tmp_path / "logs")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert ("is a teacher of task 'smoke'; --task 'parkour_teacher' (student task 'parkour_student') distills a "
+            "teacher of task 'parkour_teacher'") in err[0], err
+    assert not (tmp_path / "logs").exists()

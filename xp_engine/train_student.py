@@ -138,6 +138,7 @@ def run_student(args) -> int:
     from xp_engine.pretrained import resolve as resolve_pretrained
     from xp_engine.runs import _json_default, expected_obs_layout, remove_unstarted_run, run_folder, sweep_stale_files
 
+    given_task = task
     task, teacher_task, make_cfg = resolve_tasks(task)
     env_cfg = dataclasses.replace(make_cfg(num_envs=num_envs, device=device), seed=args.seed)
     from xp_engine.task.env_cfg import saved_curriculum, with_curriculum, with_overrides
@@ -164,7 +165,8 @@ def run_student(args) -> int:
             return _fail(f"--teacher: {err}")
         tmeta = teacher_ckpt["meta"]
         if tmeta.get("task") != teacher_task:
-            return _fail(f"--teacher {args.teacher!r} is a teacher of task {tmeta.get('task')!r}; --task {task!r} "
+            named = f"--task {given_task!r}" + (f" (student task {task!r})" if given_task != task else "")
+            return _fail(f"--teacher {args.teacher!r} is a teacher of task {tmeta.get('task')!r}; {named} "
                          f"distills a teacher of task {teacher_task!r}")
         ppo_cfg = ppo_cfg.replace(obs_normalization=bool(tmeta.get("obs_normalization", True)))
         try:
