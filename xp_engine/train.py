@@ -166,7 +166,7 @@ def _train_teacher(args: argparse.Namespace):
         checkpoint_meta,
         read_checkpoint,
     )
-    from xp_engine.task.env_cfg import ENV_PRESETS, saved_curriculum, with_curriculum, with_overrides
+    from xp_engine.task.env_cfg import ENV_PRESETS, with_overrides, with_run_curriculum
 
     seed = args.seed + 1000 * rank  # each rank its own envs, curriculum draws and exploration noise
     env_cfg = dataclasses.replace(ENV_PRESETS[task](num_envs=num_envs, device=device), seed=seed)
@@ -176,9 +176,7 @@ def _train_teacher(args: argparse.Namespace):
         env_cfg = with_overrides(env_cfg, held_substep=args.held_substep == "on")
     if getattr(args, "ramps", False):
         env_cfg = with_overrides(env_cfg, terrain_walls=False)
-    curriculum = getattr(args, "curriculum", None) or (saved_curriculum(args.resume) if args.resume else None)
-    if curriculum:
-        env_cfg = with_curriculum(env_cfg, curriculum)
+    env_cfg = with_run_curriculum(env_cfg, getattr(args, "curriculum", None), args.resume)
     ppo_cfg = PPOCfg()
     if env_cfg.task.blind:
         ppo_cfg = ppo_cfg.replace(actor_obs_groups=("policy", "privileged"))

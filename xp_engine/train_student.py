@@ -141,13 +141,11 @@ def run_student(args) -> int:
     given_task = task
     task, teacher_task, make_cfg = resolve_tasks(task)
     env_cfg = dataclasses.replace(make_cfg(num_envs=num_envs, device=device), seed=args.seed)
-    from xp_engine.task.env_cfg import saved_curriculum, with_curriculum, with_overrides
+    from xp_engine.task.env_cfg import with_overrides, with_run_curriculum
 
     if args.contact_path:
         env_cfg = with_overrides(env_cfg, contact_path=args.contact_path)
-    curriculum = getattr(args, "curriculum", None) or (saved_curriculum(args.resume) if args.resume else None)
-    if curriculum:
-        env_cfg = with_curriculum(env_cfg, curriculum)
+    env_cfg = with_run_curriculum(env_cfg, getattr(args, "curriculum", None), args.resume)
     if env_cfg.task.blind:
         return _fail(f"--task {task!r} is blind: the depth student replaces a teacher's scandots")
     if (1, *env_cfg.depth.out_size) != DEPTH_SHAPE:

@@ -113,6 +113,13 @@ def with_curriculum(cfg: EnvCfg, mode: str) -> EnvCfg:
     return dataclasses.replace(cfg, task=dataclasses.replace(cfg.task, curriculum=mode))
 
 
+def with_run_curriculum(cfg: EnvCfg, mode: str | None, resume: str | None) -> EnvCfg:
+    """``cfg`` with the curriculum ``mode`` (``--curriculum``), else a resumed run's own (``resume``: its checkpoint),
+    else ``cfg`` as it is."""
+    mode = mode or (saved_curriculum(resume) if resume else None)
+    return with_curriculum(cfg, mode) if mode else cfg
+
+
 def saved_curriculum(checkpoint_path: str) -> str | None:
     """The ``TaskCfg.curriculum`` that the run folder of ``checkpoint_path`` recorded in its ``config.json``, or
     None (no readable config, or one written before the field existed)."""
