@@ -24,10 +24,44 @@ import json
 import platform
 import time
 
-RECIPES = {"reference": (1, 0.0, "all", 1.0), "chunks": (5, 0.0, "all", 1.0), "latent": (1, 1.0, "all", 1.0),
-           "chunks+latent": (5, 1.0, "all", 1.0), "chunks+blind": (5, 0.0, "no_yaw_rate", 1.0),
-           "chunks+attitude": (5, 0.0, "attitude", 1.0), "chunks+heading5": (5, 0.0, "all", 5.0)}
-"""name: (updates_per_window, latent_loss_coef, encoder_proprio, yaw_loss_coef)."""
+FROZEN = 10 ** 9
+RECIPES = {"reference": (1, 0.0, "all", 1.0, 0), "chunks": (5, 0.0, "all", 1.0, 0), "latent": (1, 1.0, "all", 1.0, 0),
+           "chunks+latent": (5, 1.0, "all", 1.0, 0), "chunks+blind": (5, 0.0, "no_yaw_rate", 1.0, 0),
+           "chunks+attitude": (5, 0.0, "attitude", 1.0, 0), "chunks+heading5": (5, 0.0, "all", 5.0, 0),
+           "chunks+frozen": (5, 0.0, "all", 1.0, FROZEN), "chunks+frozen+latent": (5, 1.0, "all", 1.0, FROZEN)}
+"""name: (updates_per_window, latent_loss_coef, encoder_proprio, yaw_loss_coef, freeze_actor_updates)."""
+
+
+def action_floors(teacher, train_windows: list[dict], held: dict) -> dict:
+    """Reference levels of the held-out action error ||a_teacher - a||, the teacher's actions recomputed on the
+    held-out window with one input replaced: its scan latent by the mean scan latent over the training windows
+    (``blind_mean_latent``: what a depth latent that reads nothing of the frame can reach), by zeros
+    (``zero_latent``), or its true priv_explicit by its estimator's (``estimated_velocity``: what remains with a
+    perfect depth latent, the student's velocity slots being the estimator's). ``label_check``: unchanged (0)."""
+    import torch
+
+    def parts(obs):
+        s = teacher.split(obs)
+        return s, teacher.history_encoder(s["history"]), teacher.scan_encoder(s["scandots"])
+
+    with torch.no_grad():
+        scans = [parts(w["obs"][t])[2] for w in train_windows for t in range(w["labels"].shape[0])]
+        mean_scan = torch.cat(scans).mean(0, keepdim=True)
+        sums = {"label_check": 0.0, "blind_mean_latent": 0.0, "zero_latent": 0.0, "estimated_velocity": 0.0}
+        steps = held["labels"].shape[0]
+        for t in range(steps):
+            s, z, scan = parts(held["obs"][t])
+            label = held["labels"][t]
+
+            def err(scan_latent, pe, s=s, z=z, label=label):
+                a = teacher.mlp(teacher.backbone_input(s["proprio"], scan_latent, pe, z))
+                return float(torch.linalg.vector_norm(a - label, dim=-1).mean())
+
+            sums["label_check"] += err(scan, s["priv_explicit"])
+            sums["blind_mean_latent"] += err(mean_scan.expand_as(scan), s["priv_explicit"])
+            sums["zero_latent"] += err(torch.zeros_like(scan), s["priv_explicit"])
+            sums["estimated_velocity"] += err(scan, teacher.estimator(s["proprio"]))
+    return {k: v / steps for k, v in sums.items()}
 
 
 def main(argv=None) -> int:
@@ -62,9 +96,10 @@ def main(argv=None) -> int:
     env = ParkourEnv(env_cfg)
     layout = {**train.expected_obs_layout(env_cfg), **depth_layout(env_cfg)}
 
-    def make_runner(updates: int, latent: float, encoder: str = "all", yaw_coef: float = 1.0) -> StudentRunner:
+    def make_runner(updates: int, latent: float, encoder: str = "all", yaw_coef: float = 1.0,
+                    freeze: int = 0) -> StudentRunner:
         cfg = StudentCfg(num_steps_per_env=args.steps, updates_per_window=updates, latent_loss_coef=latent,
-                         encoder_proprio=encoder, yaw_loss_coef=yaw_coef)
+                         encoder_proprio=encoder, yaw_loss_coef=yaw_coef, freeze_actor_updates=freeze)
         runner = StudentRunner(env, cfg, log_dir=None, device=str(env.device),
                                meta=student_meta(layout, cfg, task, "parkour_teacher"))
         runner.load_teacher(teacher_ckpt)
@@ -137,10 +172,12 @@ def main(argv=None) -> int:
         return {"action_error": float(act), "heading_error_rad": float(yaw), "latent_error": float(lat),
                 **heading_stats(a)}
 
+    floors = action_floors(collector.alg._raw_teacher, train_w, held)
+    print(json.dumps({"floors": floors}), flush=True)
     results = {}
     for name in args.recipes:
-        updates, latent, encoder, yaw_coef = RECIPES[name]
-        runner = make_runner(updates, latent, encoder, yaw_coef)
+        updates, latent, encoder, yaw_coef, freeze = RECIPES[name]
+        runner = make_runner(updates, latent, encoder, yaw_coef, freeze)
         a = runner.alg
         a._raw_student.load_state_dict(init_state)
         curve = []
@@ -156,7 +193,7 @@ def main(argv=None) -> int:
                 a._raw_student.reset()
                 a.update()
         results[name] = {"updates_per_window": updates, "latent_loss_coef": latent, "encoder_proprio": encoder,
-                         "yaw_loss_coef": yaw_coef,
+                         "yaw_loss_coef": yaw_coef, "actor_frozen": freeze > 0,
                          "curve": curve,
                          "train_s": time.perf_counter() - t1}
         print(json.dumps({"recipe": name, **curve[-1]}), flush=True)
@@ -165,7 +202,7 @@ def main(argv=None) -> int:
            "epochs": args.epochs, "seed": args.seed, "collect_s": collect_s,
            "check": {"labels_finite": bool(all(torch.isfinite(w["labels"]).all() for w in windows)),
                      "frames_per_window": [sum(w["fresh"]) for w in windows]},
-           "recipes": results, "date": time.strftime("%Y-%m-%d")}
+           "floors": floors, "recipes": results, "date": time.strftime("%Y-%m-%d")}
     print(json.dumps({k: v for k, v in out.items() if k != "recipes"}))
     if args.out:
         with open(args.out, "w") as f:

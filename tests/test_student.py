@@ -333,6 +333,33 @@ def test_chunked_update_carries_the_state_and_steps_once_per_chunk(rollout, alg_
     assert with_latent["latent"] > 0.0 and set(with_latent) == {"action", "heading", "latent"}
 
 
+def test_frozen_actor_keeps_the_teacher_weights_while_the_depth_encoder_trains(rollout, alg_settings):
+    """``freeze_actor_updates``: for that many gradient steps the actor (MLP, history encoder) stays bit-equal to the
+    teacher's while the depth encoder moves; the step after, the actor trains too. The count is saved."""
+    import copy
+
+    alg = alg_settings
+    student = alg._raw_student
+    saved_state = copy.deepcopy(student.state_dict())
+    saved_opt = copy.deepcopy(alg.optimizer.state_dict())
+    saved_counts = (alg.gradient_steps, alg.freeze_actor_updates)
+    try:
+        alg.updates_per_window, alg.gradient_steps, alg.freeze_actor_updates = 2, 0, 2
+        actor0 = [p.detach().clone() for p in alg.actor_parameters()]
+        enc0 = [p.detach().clone() for p in student.depth_encoder.parameters()]
+        alg.update()  # two chunks: two frozen steps
+        assert alg.gradient_steps == 2
+        assert all(torch.equal(a, p) for a, p in zip(actor0, alg.actor_parameters()))
+        assert any(not torch.equal(a, p) for a, p in zip(enc0, student.depth_encoder.parameters()))
+        assert alg.save()["distill_state"]["gradient_steps"] == 2
+        alg.update()
+        assert any(not torch.equal(a, p) for a, p in zip(actor0, alg.actor_parameters()))
+    finally:
+        student.load_state_dict(saved_state)
+        alg.optimizer.load_state_dict(saved_opt)
+        alg.gradient_steps, alg.freeze_actor_updates = saved_counts
+
+
 def test_student_cfg_refuses_bad_distillation_settings():
     with pytest.raises(ValueError, match="updates_per_window .7. must divide num_steps_per_env .120."):
         StudentCfg(updates_per_window=7)
@@ -342,6 +369,8 @@ def test_student_cfg_refuses_bad_distillation_settings():
         StudentCfg(latent_loss_coef=-1.0)
     with pytest.raises(ValueError, match="latent_loss_coef must be a number >= 0, got nan"):
         StudentCfg(latent_loss_coef=float("nan"))
+    with pytest.raises(ValueError, match="StudentCfg.freeze_actor_updates must be an int >= 0, got -1"):
+        StudentCfg(freeze_actor_updates=-1)
 
 
 # ------------------------------------------------------------------------------------------- CLI
@@ -504,9 +533,10 @@ def test_distillation_settings_from_the_command_line(smoke_teacher_ckpt, tmp_pat
     assert not (tmp_path / "bad").exists()
     assert train.main(_student_args(tmp, smoke_teacher_ckpt, "--max-iterations", "1", "--num-steps-per-env", "10",
                                     "--updates-per-window", "2", "--latent-loss", "0.5", "--heading-loss", "2",
-                                    "--run-name", "s", "--no-export")) == 0
+                                    "--freeze-actor", "1", "--run-name", "s", "--no-export")) == 0
     saved = json.loads((tmp_path / "s" / "config.json").read_text())["student"]
     assert (saved["updates_per_window"], saved["latent_loss_coef"], saved["yaw_loss_coef"]) == (2, 0.5, 2.0)
+    assert saved["freeze_actor_updates"] == 1
     curve = json.loads((tmp_path / "s" / "curve.json").read_text())
     assert curve[-1]["latent_error"] > 0.0
     assert saved["encoder_proprio"] == "all" and saved["mts_threshold_rad"] == 0.6
@@ -516,6 +546,11 @@ def test_distillation_settings_from_the_command_line(smoke_teacher_ckpt, tmp_pat
     assert "StudentCfg.mts_threshold_rad must be a number >= 0" in capsys.readouterr().err
     assert train.main(["--encoder-proprio", "attitude", "--device", "cpu", "--log-dir", tmp]) == 2
     assert "--encoder-proprio is a distillation setting: it needs --student" in capsys.readouterr().err
+    assert train.main(["--freeze-actor", "5", "--device", "cpu", "--log-dir", tmp]) == 2
+    assert "--freeze-actor is a distillation setting: it needs --student" in capsys.readouterr().err
+    assert train.main(_student_args(tmp, smoke_teacher_ckpt, "--freeze-actor", "-2", "--run-name", "bad3")) == 2
+    assert "StudentCfg.freeze_actor_updates must be an int >= 0" in capsys.readouterr().err
+    assert not (tmp_path / "bad3").exists()
 
 
 def test_encoder_proprio_run_resumes_and_packs_with_its_inputs(smoke_teacher_ckpt, tmp_path):

@@ -104,6 +104,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--encoder-proprio", choices=("all", "no_yaw_rate", "attitude"), default=None,
                    help="--student: the proprio the depth encoder sees (StudentCfg.encoder_proprio; default all, as "
                         "the reference; no_yaw_rate: not the body yaw rate; attitude: roll and pitch only)")
+    p.add_argument("--freeze-actor", type=int, default=None, metavar="STEPS",
+                   help="--student: gradient steps at the start during which the actor keeps the teacher's weights "
+                        "and only the depth encoder trains (StudentCfg.freeze_actor_updates; 0 = the reference)")
     p.add_argument("--mts-threshold", type=float, default=None, metavar="RAD",
                    help="--student: threshold of the mts / mts-code heading rules (StudentCfg.mts_threshold_rad, "
                         "default 0.6 as the paper)")
@@ -136,7 +139,8 @@ def _train_teacher(args: argparse.Namespace):
 
     if args.teacher:
         return _fail("--teacher is the checkpoint to distill: it needs --student")
-    for flag in ("latent_loss", "heading_loss", "updates_per_window", "encoder_proprio", "mts_threshold"):
+    for flag in ("latent_loss", "heading_loss", "updates_per_window", "encoder_proprio", "mts_threshold",
+                 "freeze_actor"):
         if getattr(args, flag, None) is not None:
             return _fail(f"--{flag.replace('_', '-')} is a distillation setting: it needs --student")
     from xp_engine.devices import resolve_device

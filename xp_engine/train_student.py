@@ -192,8 +192,10 @@ def run_student(args) -> int:
             cfg = cfg.replace(encoder_proprio=args.encoder_proprio)
         if getattr(args, "mts_threshold", None) is not None:
             cfg = cfg.replace(mts_threshold_rad=float(args.mts_threshold))
+        if getattr(args, "freeze_actor", None) is not None:
+            cfg = cfg.replace(freeze_actor_updates=int(args.freeze_actor))
     except ValueError as err:
-        return _fail(f"--latent-loss / --heading-loss / --updates-per-window / --mts-threshold: {err}")
+        return _fail(f"--latent-loss / --heading-loss / --updates-per-window / --mts-threshold / --freeze-actor: {err}")
     resume_iter = None
     if args.resume:
         try:
@@ -247,6 +249,7 @@ def run_student(args) -> int:
           f"iterations={iters} steps/iteration={cfg.num_steps_per_env} updates/iteration={cfg.updates_per_window} "
           f"heading_loss={cfg.yaw_loss_coef:g} latent_loss={cfg.latent_loss_coef:g} "
           f"encoder_proprio={cfg.encoder_proprio} mts_threshold={cfg.mts_threshold_rad:g} "
+          f"freeze_actor={cfg.freeze_actor_updates} "
           f"curriculum={env_cfg.task.curriculum} device={device} "
           f"log_dir={log_dir}", flush=True)
     t0 = time.perf_counter()

@@ -12,14 +12,19 @@ iteration, over the whole window of ``num_steps_per_env`` steps (BPTT through th
 step, gradient norm clipped to 1.0 on the actor's parameters (MLP + history encoder; the reference clips its
 ``depth_actor`` only).
 
-Two options go past the reference (both off in its recipe, ``StudentCfg.reference()``; the default takes 5
-updates per window and no latent loss, chosen on ``benchmarks/distill_recipes.py``):
+Three options go past the reference (all off in its recipe, ``StudentCfg.reference()``; the default takes 5
+updates per window, no latent loss and no freeze, chosen on ``benchmarks/distill_recipes.py``):
 - ``latent_loss_coef``: adds ``coef * mean ||z_scan_teacher - z_depth||_2`` over the frame steps, the teacher's
   scan latent (its scan encoder on the true scandots) as a dense target for the depth latent that replaces it
   (the reference's ``update_depth_encoder``, commented out there);
 - ``updates_per_window``: the window is replayed in that many consecutive chunks (truncated BPTT), one gradient
   step after each, the hidden state carried on (detached) from chunk to chunk: more gradient steps for the same
-  replay work.
+  replay work;
+- ``freeze_actor_updates``: for the first that many gradient steps the actor (MLP and history encoder) keeps the
+  teacher's weights and only the depth encoder trains. Started from the teacher's actor, the action loss falls
+  fastest by bending the MLP to a depth latent that carries no terrain (to the level of the teacher fed a constant
+  scan latent); held at the teacher's weights, the MLP passes the encoder the gradient of the teacher's own use of
+  the latent.
 
 What differs from rsl-rl's ``Distillation.update`` and why: the loss above instead of a summed MSE; the replay
 restores the student's hidden state from the start of the rollout and replays it with the same per-step "new
@@ -65,6 +70,9 @@ class StudentCfg:
     5 (24-step chunks of the 120-step window, about 5 frames each) reaches the reference rule's held-out action
     error with less than half its replay work (benchmarks/RESULTS.md "Distillation recipes")."""
     heading: str = "mts"
+    freeze_actor_updates: int = 0
+    """Gradient steps at the start during which the actor (MLP and history encoder) keeps the teacher's weights and
+    only the depth encoder trains (module doc); 0: both train from the first step (the reference)."""
     reset_on_done: bool = False
     """Zero the GRU state of ended episodes (the reference never does)."""
     encoder_proprio: str = "all"
@@ -85,6 +93,8 @@ class StudentCfg:
             raise ValueError(f"StudentCfg.encoder_proprio must be one of {ENCODER_PROPRIO}, got {self.encoder_proprio!r}")
         if self.heading not in HEADING_MODES:
             raise ValueError(f"StudentCfg.heading must be one of {HEADING_MODES}, got {self.heading!r}")
+        if not (isinstance(self.freeze_actor_updates, int) and self.freeze_actor_updates >= 0):
+            raise ValueError(f"StudentCfg.freeze_actor_updates must be an int >= 0, got {self.freeze_actor_updates!r}")
         for name in ("num_steps_per_env", "save_interval", "updates_per_window"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ValueError(f"StudentCfg.{name} must be an int >= 1, got {getattr(self, name)!r}")
@@ -117,7 +127,8 @@ class StudentCfg:
                           "gradient_length": self.num_steps_per_env, "learning_rate": self.learning_rate,
                           "max_grad_norm": self.max_grad_norm, "loss_type": "mse", "optimizer": "adam",
                           "yaw_loss_coef": self.yaw_loss_coef, "latent_loss_coef": self.latent_loss_coef,
-                          "updates_per_window": self.updates_per_window},
+                          "updates_per_window": self.updates_per_window,
+                          "freeze_actor_updates": self.freeze_actor_updates},
             "student": self.student_cfg(),
             "teacher": self.teacher_cfg(),
         }
@@ -128,14 +139,14 @@ class StudentCfg:
     @classmethod
     def reference(cls, **kw) -> StudentCfg:
         """The reference's recipe: one gradient step per window, action and heading supervision only."""
-        return cls(**{"updates_per_window": 1, "latent_loss_coef": 0.0, **kw})
+        return cls(**{"updates_per_window": 1, "latent_loss_coef": 0.0, "freeze_actor_updates": 0, **kw})
 
 
 class DepthDistillation(Distillation):
     """rsl-rl Distillation with the reference's loss and one BPTT step per iteration (module doc)."""
 
     def __init__(self, student, teacher, storage, *, yaw_loss_coef: float = 1.0, latent_loss_coef: float = 0.0,
-                 updates_per_window: int = 1, **kwargs):
+                 updates_per_window: int = 1, freeze_actor_updates: int = 0, **kwargs):
         for name in ("depth_encoder", "init_from_teacher", "frame_hint"):
             if not hasattr(student, name):
                 raise ValueError(f"DepthDistillation needs a DepthStudent, got {type(student).__name__}")
@@ -143,6 +154,9 @@ class DepthDistillation(Distillation):
         self.yaw_loss_coef = float(yaw_loss_coef)
         self.latent_loss_coef = float(latent_loss_coef)
         self.updates_per_window = int(updates_per_window)
+        self.freeze_actor_updates = int(freeze_actor_updates)
+        self.gradient_steps = 0
+        """Gradient steps taken (saved with the checkpoint: a resume keeps the actor's freeze where it was)."""
         self.depth_source = None
         """The env's ``DepthObs`` (host flag ``fresh``), attached by ``construct_algorithm``."""
         self._fresh_log: list[bool] = []
@@ -253,9 +267,13 @@ class DepthDistillation(Distillation):
             loss.backward()
             if self.is_multi_gpu:
                 self.reduce_parameters()
-            if self.max_grad_norm:
+            if self.gradient_steps < self.freeze_actor_updates:
+                for p in self.actor_parameters():  # Adam skips parameters without a gradient
+                    p.grad = None
+            elif self.max_grad_norm:
                 nn.utils.clip_grad_norm_(self.actor_parameters(), self.max_grad_norm)
             self.optimizer.step()
+            self.gradient_steps += 1
             student.detach_hidden_state()  # the next chunk goes on from here, without a graph into this one
             sums.append(torch.stack([act_loss, yaw_loss.to(act_loss), lat_loss.to(act_loss)]))
         # the next rollout goes on from the state the rollout left
@@ -275,7 +293,7 @@ class DepthDistillation(Distillation):
     def save(self) -> dict:
         saved = super().save()
         hs = self._raw_student.get_hidden_state()
-        saved["distill_state"] = {"num_updates": int(self.num_updates)}
+        saved["distill_state"] = {"num_updates": int(self.num_updates), "gradient_steps": int(self.gradient_steps)}
         if hs is not None:
             saved["student_hidden"] = [hs[0].detach().cpu().clone(), hs[1].detach().cpu().clone()]
         return saved
@@ -283,7 +301,9 @@ class DepthDistillation(Distillation):
     def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
         out = super().load(loaded_dict, load_cfg, strict)
         if "distill_state" in loaded_dict:
-            self.num_updates = int(loaded_dict["distill_state"]["num_updates"])
+            state = loaded_dict["distill_state"]
+            self.num_updates = int(state["num_updates"])
+            self.gradient_steps = int(state.get("gradient_steps", self.num_updates * self.updates_per_window))
         if "student_hidden" in loaded_dict:
             h, held = loaded_dict["student_hidden"]
             self._raw_student.reset(hidden_state=(h.to(self.device).clone(), held.to(self.device).clone()))
