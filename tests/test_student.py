@@ -330,7 +330,7 @@ def test_chunked_update_carries_the_state_and_steps_once_per_chunk(rollout, alg_
     assert chunked["heading"] == pytest.approx(whole["heading"], rel=1e-5)
     alg.latent_loss_coef = 0.5
     with_latent = alg.update()
-    assert with_latent["latent"] > 0.0 and set(with_latent) == {"action", "heading", "latent"}
+    assert with_latent["latent"] > 0.0 and set(with_latent) == {"action", "heading", "latent", "blind_floor"}
 
 
 def test_frozen_actor_keeps_the_teacher_weights_while_the_depth_encoder_trains(rollout, alg_settings):
@@ -358,6 +358,35 @@ def test_frozen_actor_keeps_the_teacher_weights_while_the_depth_encoder_trains(r
         student.load_state_dict(saved_state)
         alg.optimizer.load_state_dict(saved_opt)
         alg.gradient_steps, alg.freeze_actor_updates = saved_counts
+
+
+def test_blind_floor_is_the_teacher_fed_the_mean_scan_latent(rollout):
+    """``blind_floor``: the teacher's action error against its own labels with its scan latent replaced by the
+    (running) mean scan latent. For one env the first step's mean is its own latent (floor 0); for two it is the
+    error of the teacher fed their mean, computed here by hand; the update reports it."""
+    runner, seen, labels, fresh_host, counters = rollout
+    alg = runner.alg
+    teacher = alg._raw_teacher
+    saved = (alg._scan_mean, alg._floor_sum, alg._floor_steps)
+    try:
+        obs = seen[3]
+        with torch.no_grad():
+            label = teacher(obs)
+            alg._scan_mean, alg._floor_sum, alg._floor_steps = None, None, 0
+            alg._add_blind_floor(obs[:1], label[:1])
+            assert float(alg._floor_sum) == pytest.approx(0.0, abs=1e-6)
+            alg._scan_mean, alg._floor_sum, alg._floor_steps = None, None, 0
+            alg._add_blind_floor(obs, label)
+            s = teacher.split(obs)
+            scan = teacher.scan_encoder(s["scandots"])
+            mean = scan.mean(0, keepdim=True).expand_as(scan)
+            blind = teacher.mlp(teacher.backbone_input(s["proprio"], mean, s["priv_explicit"],
+                                                       teacher.history_encoder(s["history"])))
+            want = float(torch.linalg.vector_norm(blind - label, dim=-1).mean())
+        assert want > 1e-3 and float(alg._floor_sum) == pytest.approx(want, rel=1e-5)
+        assert alg._floor_steps == 1
+    finally:
+        alg._scan_mean, alg._floor_sum, alg._floor_steps = saved
 
 
 def test_student_cfg_refuses_bad_distillation_settings():
@@ -539,6 +568,7 @@ def test_distillation_settings_from_the_command_line(smoke_teacher_ckpt, tmp_pat
     assert saved["freeze_actor_updates"] == 1
     curve = json.loads((tmp_path / "s" / "curve.json").read_text())
     assert curve[-1]["latent_error"] > 0.0
+    assert curve[-1]["blind_floor"] > 0.0  # the teacher fed a constant scan latent is off its own labels
     assert saved["encoder_proprio"] == "all" and saved["mts_threshold_rad"] == 0.6
     assert train.main(["--mts-threshold", "1", "--device", "cpu", "--log-dir", tmp]) == 2
     assert "--mts-threshold is a distillation setting: it needs --student" in capsys.readouterr().err

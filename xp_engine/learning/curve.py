@@ -16,7 +16,8 @@ PANELS = (("mean_reward", "mean episode reward"), ("terrain_level", "mean terrai
 def write_curve(curve: list[dict], folder: str, panels=PANELS, title: str = "",
                 what: str = "training") -> tuple[str, str]:
     """Write ``curve`` (one dict per iteration, ``ParkourRunner.curve``) as JSON and a 2 x 2 PNG of ``panels``
-    ((key, title) pairs) into ``folder``, atomically; returns the two paths."""
+    ((key, title) pairs; a tuple of keys draws one labelled line each) into ``folder``, atomically; returns the two
+    paths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -32,7 +33,11 @@ def write_curve(curve: list[dict], folder: str, panels=PANELS, title: str = "",
     its = [c["iteration"] for c in curve]
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
     for ax, (key, panel) in zip(axes.flat, panels):
-        ax.plot(its, [c.get(key, float("nan")) for c in curve], lw=1.0)
+        keys = (key,) if isinstance(key, str) else tuple(key)  # several keys: one line each, labelled
+        for k in keys:
+            ax.plot(its, [c.get(k, float("nan")) for c in curve], lw=1.0, label=k if len(keys) > 1 else None)
+        if len(keys) > 1:
+            ax.legend(fontsize=8)
         ax.set_title(panel, fontsize=10)
         ax.grid(alpha=0.3)
     for ax in axes[1]:

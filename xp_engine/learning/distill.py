@@ -161,6 +161,10 @@ class DepthDistillation(Distillation):
         """The env's ``DepthObs`` (host flag ``fresh``), attached by ``construct_algorithm``."""
         self._fresh_log: list[bool] = []
         self._h0 = None
+        self._scan_mean = None
+        """Running mean of the teacher's scan latent over the rollouts' steps [1, 32] (for ``blind_floor``)."""
+        self._floor_sum = None
+        self._floor_steps = 0
 
     @staticmethod
     def construct_algorithm(obs, env, cfg, device):
@@ -192,8 +196,29 @@ class DepthDistillation(Distillation):
         finally:
             student.frame_hint = None
         self.transition.privileged_actions = self.teacher(obs).detach()
+        self._add_blind_floor(obs, self.transition.privileged_actions)
         self.transition.observations = obs
         return self.transition.actions
+
+    @torch.no_grad()
+    def _add_blind_floor(self, obs, labels: torch.Tensor) -> None:
+        """Accumulate (on the device) this step's ``blind_floor``: the action error ||a_teacher - a_blind|| of the
+        teacher fed a running mean of its scan latent (the latent of a depth encoder that reads nothing of the
+        frame) with everything else as in its labels; the level a student that learns no terrain can reach."""
+        teacher = self._raw_teacher
+        s = teacher.split(obs)
+        scan = teacher.scan_encoder(s["scandots"])
+        batch_mean = scan.mean(0, keepdim=True)
+        if self._scan_mean is None:
+            self._scan_mean = batch_mean.clone()
+        else:
+            self._scan_mean.lerp_(batch_mean, 0.01)
+        pe = teacher.estimator(s["proprio"]) if teacher.use_estimator else s["priv_explicit"]
+        blind = teacher.mlp(teacher.backbone_input(s["proprio"], self._scan_mean.expand_as(scan), pe,
+                                                   teacher.history_encoder(s["history"])))
+        err = torch.linalg.vector_norm(blind - labels, dim=-1).mean()
+        self._floor_sum = err.clone() if self._floor_sum is None else self._floor_sum + err
+        self._floor_steps += 1
 
     # ----------------------------------------------------------------------------------- update
     def replay_loss(self, start: int = 0, stop: int | None = None
@@ -280,8 +305,11 @@ class DepthDistillation(Distillation):
         student.reset(hidden_state=end_state) if end_state is not None else student.reset()
         student.yaw_pred = None
         self.storage.clear()
-        vals = torch.stack(sums).mean(0).tolist()  # the one host read of the update
-        out = {"action": vals[0], "heading": vals[1]}
+        floor = (self._floor_sum / self._floor_steps).to(sums[0]) if self._floor_steps else torch.full_like(
+            sums[0][:1], float("nan"))[0]
+        self._floor_sum, self._floor_steps = None, 0
+        vals = torch.cat([torch.stack(sums).mean(0), floor.view(1)]).tolist()  # the one host read of the update
+        out = {"action": vals[0], "heading": vals[1], "blind_floor": vals[3]}
         if self.latent_loss_coef > 0.0:
             out["latent"] = vals[2]
         return out
@@ -348,7 +376,8 @@ def check_student_checkpoint(ckpt: dict, expected: dict, path: str) -> None:
 
 
 # --------------------------------------------------------------------------------------------------- curve
-STUDENT_PANELS = (("action_loss", "action loss mean ||a_t - a_s||"), ("heading_error", "heading error [rad]"),
+STUDENT_PANELS = ((("action_loss", "blind_floor"), "action error mean ||a_t - a||: student, teacher with a blind latent"),
+                  ("heading_error", "heading error [rad]"),
                   ("goals_reached_frac", "goals reached (fraction)"), ("mean_reward", "mean episode reward"))
 
 
@@ -379,6 +408,7 @@ class StudentRunner(ParkourRunner):
                     self.curve[-1]["heading_error"] = float(losses.get("heading", float("nan")))
                     if "latent" in losses:
                         self.curve[-1]["latent_error"] = float(losses["latent"])
+                    self.curve[-1]["blind_floor"] = float(losses.get("blind_floor", float("nan")))
                     self.curve[-1]["depth_frames"] = int(env._depth.frames_rendered * env.num_envs)
 
         self.logger.log = log
@@ -387,7 +417,8 @@ class StudentRunner(ParkourRunner):
 
     def progress_fields(self, record: dict, kw: dict) -> str:
         losses = kw.get("loss_dict") or {}
-        return (f"action loss {float(losses.get('action', float('nan'))):.3f}, heading error "
+        return (f"action loss {float(losses.get('action', float('nan'))):.3f} (blind floor "
+                f"{float(losses.get('blind_floor', float('nan'))):.3f}), heading error "
                 f"{float(losses.get('heading', float('nan'))):.3f} rad, "
                 + (f"latent error {float(losses['latent']):.3f}, " if "latent" in losses else "")
                 + f"goals {record['goals_reached_frac']:.2f}, "
