@@ -40,27 +40,22 @@ def action_floors(teacher, train_windows: list[dict], held: dict) -> dict:
     perfect depth latent, the student's velocity slots being the estimator's). ``label_check``: unchanged (0)."""
     import torch
 
-    def parts(obs):
-        s = teacher.split(obs)
-        return s, teacher.history_encoder(s["history"]), teacher.scan_encoder(s["scandots"])
+    from xp_engine.learning.distill import teacher_actions
 
     with torch.no_grad():
-        scans = [parts(w["obs"][t])[2] for w in train_windows for t in range(w["labels"].shape[0])]
+        scans = [teacher.scan_encoder(teacher.split(w["obs"][t])["scandots"])
+                 for w in train_windows for t in range(w["labels"].shape[0])]
         mean_scan = torch.cat(scans).mean(0, keepdim=True)
         sums = {"label_check": 0.0, "blind_mean_latent": 0.0, "zero_latent": 0.0, "estimated_velocity": 0.0}
         steps = held["labels"].shape[0]
         for t in range(steps):
-            s, z, scan = parts(held["obs"][t])
-            label = held["labels"][t]
-
-            def err(scan_latent, pe, s=s, z=z, label=label):
-                a = teacher.mlp(teacher.backbone_input(s["proprio"], scan_latent, pe, z))
-                return float(torch.linalg.vector_norm(a - label, dim=-1).mean())
-
-            sums["label_check"] += err(scan, s["priv_explicit"])
-            sums["blind_mean_latent"] += err(mean_scan.expand_as(scan), s["priv_explicit"])
-            sums["zero_latent"] += err(torch.zeros_like(scan), s["priv_explicit"])
-            sums["estimated_velocity"] += err(scan, teacher.estimator(s["proprio"]))
+            obs, label = held["obs"][t], held["labels"][t]
+            scan = teacher.scan_encoder(teacher.split(obs)["scandots"])
+            for key, a in (("label_check", teacher_actions(teacher, obs)),
+                           ("blind_mean_latent", teacher_actions(teacher, obs, mean_scan.expand_as(scan))),
+                           ("zero_latent", teacher_actions(teacher, obs, torch.zeros_like(scan))),
+                           ("estimated_velocity", teacher_actions(teacher, obs, use_estimator=True))):
+                sums[key] += float(torch.linalg.vector_norm(a - label, dim=-1).mean())
     return {k: v / steps for k, v in sums.items()}
 
 

@@ -142,6 +142,18 @@ class StudentCfg:
         return cls(**{"updates_per_window": 1, "latent_loss_coef": 0.0, "freeze_actor_updates": 0, **kw})
 
 
+def teacher_actions(teacher, obs, scan_latent: torch.Tensor | None = None,
+                    use_estimator: bool | None = None) -> torch.Tensor:
+    """The teacher actor's mean actions [N, 12] on ``obs`` with its history latent, one input optionally replaced:
+    ``scan_latent`` [N, 32] in place of its scan encoder's output (None: its own); ``use_estimator`` True / False:
+    its estimator's / the true priv_explicit (None: the actor's own setting)."""
+    s = teacher.split(obs)
+    scan = teacher.scan_encoder(s["scandots"]) if scan_latent is None else scan_latent
+    est = teacher.use_estimator if use_estimator is None else use_estimator
+    pe = teacher.estimator(s["proprio"]) if est else s["priv_explicit"]
+    return teacher.mlp(teacher.backbone_input(s["proprio"], scan, pe, teacher.history_encoder(s["history"])))
+
+
 class DepthDistillation(Distillation):
     """rsl-rl Distillation with the reference's loss and one BPTT step per iteration (module doc)."""
 
@@ -206,16 +218,13 @@ class DepthDistillation(Distillation):
         teacher fed a running mean of its scan latent (the latent of a depth encoder that reads nothing of the
         frame) with everything else as in its labels; the level a student that learns no terrain can reach."""
         teacher = self._raw_teacher
-        s = teacher.split(obs)
-        scan = teacher.scan_encoder(s["scandots"])
+        scan = teacher.scan_encoder(teacher.split(obs)["scandots"])
         batch_mean = scan.mean(0, keepdim=True)
         if self._scan_mean is None:
             self._scan_mean = batch_mean.clone()
         else:
             self._scan_mean.lerp_(batch_mean, 0.01)
-        pe = teacher.estimator(s["proprio"]) if teacher.use_estimator else s["priv_explicit"]
-        blind = teacher.mlp(teacher.backbone_input(s["proprio"], self._scan_mean.expand_as(scan), pe,
-                                                   teacher.history_encoder(s["history"])))
+        blind = teacher_actions(teacher, obs, scan_latent=self._scan_mean.expand_as(scan))
         err = torch.linalg.vector_norm(blind - labels, dim=-1).mean()
         self._floor_sum = err.clone() if self._floor_sum is None else self._floor_sum + err
         self._floor_steps += 1
