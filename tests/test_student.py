@@ -373,10 +373,10 @@ def test_blind_floor_is_the_teacher_fed_the_mean_scan_latent(rollout):
         with torch.no_grad():
             label = teacher(obs)
             alg._scan_mean, alg._floor_sum, alg._floor_steps = None, None, 0
-            alg._add_blind_floor(obs[:1], label[:1])
+            assert torch.equal(alg._teacher_labels(obs[:1]), teacher(obs[:1]))  # the labels: the teacher's forward
             assert float(alg._floor_sum) == pytest.approx(0.0, abs=1e-6)
             alg._scan_mean, alg._floor_sum, alg._floor_steps = None, None, 0
-            alg._add_blind_floor(obs, label)
+            assert torch.equal(alg._teacher_labels(obs), label)
             s = teacher.split(obs)
             scan = teacher.scan_encoder(s["scandots"])
             mean = scan.mean(0, keepdim=True).expand_as(scan)

@@ -147,11 +147,18 @@ def teacher_actions(teacher, obs, scan_latent: torch.Tensor | None = None,
     """The teacher actor's mean actions [N, 12] on ``obs`` with its history latent, one input optionally replaced:
     ``scan_latent`` [N, 32] in place of its scan encoder's output (None: its own); ``use_estimator`` True / False:
     its estimator's / the true priv_explicit (None: the actor's own setting)."""
+    s, scan, pe, z = teacher_parts(teacher, obs, use_estimator)
+    return teacher.mlp(teacher.backbone_input(s["proprio"], scan if scan_latent is None else scan_latent, pe, z))
+
+
+def teacher_parts(teacher, obs, use_estimator: bool | None = None):
+    """The teacher actor's inputs to its MLP as DAgger labels with them: (``split`` parts, scan latent [N, 32],
+    priv_explicit [N, 9] (its estimator's if ``use_estimator``, None: the actor's own setting), history latent
+    [N, 20])."""
     s = teacher.split(obs)
-    scan = teacher.scan_encoder(s["scandots"]) if scan_latent is None else scan_latent
     est = teacher.use_estimator if use_estimator is None else use_estimator
     pe = teacher.estimator(s["proprio"]) if est else s["priv_explicit"]
-    return teacher.mlp(teacher.backbone_input(s["proprio"], scan, pe, teacher.history_encoder(s["history"])))
+    return s, teacher.scan_encoder(s["scandots"]), pe, teacher.history_encoder(s["history"])
 
 
 class DepthDistillation(Distillation):
@@ -207,27 +214,31 @@ class DepthDistillation(Distillation):
             self.transition.actions = self.student(obs, stochastic_output=True).detach()
         finally:
             student.frame_hint = None
-        self.transition.privileged_actions = self.teacher(obs).detach()
-        self._add_blind_floor(obs, self.transition.privileged_actions)
+        self.transition.privileged_actions = self._teacher_labels(obs)
         self.transition.observations = obs
         return self.transition.actions
 
     @torch.no_grad()
-    def _add_blind_floor(self, obs, labels: torch.Tensor) -> None:
-        """Accumulate (on the device) this step's ``blind_floor``: the action error ||a_teacher - a_blind|| of the
-        teacher fed a running mean of its scan latent (the latent of a depth encoder that reads nothing of the
-        frame) with everything else as in its labels; the level a student that learns no terrain can reach."""
+    def _teacher_labels(self, obs) -> torch.Tensor:
+        """The teacher's labels [N, 12] (its forward: history latent, true priv_explicit by default), and, from the
+        same encoder outputs, this step's ``blind_floor`` accumulated on the device: the action error ||a_teacher -
+        a_blind|| of the teacher fed a running mean of its scan latent (the latent of a depth encoder that reads
+        nothing of the frame); the level a student that learns no terrain can reach."""
         teacher = self._raw_teacher
-        scan = teacher.scan_encoder(teacher.split(obs)["scandots"])
+        if not getattr(teacher, "hist_encoding", False) or not getattr(teacher, "has_scan", False):
+            return self.teacher(obs).detach()  # not the DAgger teacher layout: labels only
+        s, scan, pe, z = teacher_parts(teacher, obs)
+        labels = teacher.mlp(teacher.backbone_input(s["proprio"], scan, pe, z))
         batch_mean = scan.mean(0, keepdim=True)
         if self._scan_mean is None:
             self._scan_mean = batch_mean.clone()
         else:
             self._scan_mean.lerp_(batch_mean, 0.01)
-        blind = teacher_actions(teacher, obs, scan_latent=self._scan_mean.expand_as(scan))
+        blind = teacher.mlp(teacher.backbone_input(s["proprio"], self._scan_mean.expand_as(scan), pe, z))
         err = torch.linalg.vector_norm(blind - labels, dim=-1).mean()
         self._floor_sum = err.clone() if self._floor_sum is None else self._floor_sum + err
         self._floor_steps += 1
+        return labels
 
     # ----------------------------------------------------------------------------------- update
     def replay_loss(self, start: int = 0, stop: int | None = None
