@@ -389,3 +389,67 @@ def test_legs_off_the_heightfield_keep_the_wall_boxes():
     assert all(meets(g, hfield[0]) and meets(g, boxes[0]) for g in full)
     assert not any(meets(a, b) for a in robot.values() for b in robot.values())
     assert SimCfg().legs_on_heightfield is True
+
+
+def _block_map(height_m: float = 0.3):
+    """A flat 3 m map with a 1 m x 1 m block of ``height_m`` in its middle."""
+    tm = flat_map(size_m=3.0, cell_m=CELL)
+    h = tm.heights_m.copy()
+    n = h.shape[0]
+    lo, hi = n // 2 - int(0.5 / CELL), n // 2 + int(0.5 / CELL)
+    h[lo:hi, lo:hi] = height_m
+    return dataclasses.replace(tm, heights_m=h, vertical_step_m=VS)
+
+
+def test_top_boxes_cover_the_obstacle_top_inside_its_ring_of_walls():
+    """terrain.walls.top_boxes: the block's top squares inside its wall ring, no ground square, no wall square,
+    each once, at the block's height; a flat map gets none."""
+    from xp_engine.terrain.walls import top_boxes
+
+    tm = _block_map(0.3)
+    ws = wall_squares(tm.heights_m, tm.cell_m, tm.vertical_step_m)
+    tops = top_boxes(tm)
+    assert 1 <= tops.count <= 4
+    covered = np.zeros(ws.mask.shape, dtype=int)
+    for i0, i1, j0, j1 in tops.rects:
+        covered[i0:i1, j0:j1] += 1
+    assert covered.max() == 1 and not (covered.astype(bool) & ws.mask).any()
+    floor = ws.floor_m
+    raised = np.stack([floor[:-1, :-1], floor[1:, :-1], floor[:-1, 1:], floor[1:, 1:]]).min(axis=0) >= 0.05
+    np.testing.assert_array_equal(covered.astype(bool), raised & ~ws.mask)
+    np.testing.assert_allclose(tops.center_m[:, 2] + tops.half_m[:, 2], 0.3, atol=1e-6)
+    assert top_boxes(flat_map(size_m=3.0, cell_m=CELL)).count == 0
+
+
+def test_leg_top_boxes_meet_the_legs_only():
+    """SimCfg.leg_top_boxes: the legs (off the heightfield) meet the top boxes and the wall boxes; the feet and the
+    trunk meet the heightfield and the wall boxes but not the top boxes; the option refuses other settings."""
+    import mujoco
+
+    from xp_engine.sim.config import SimCfg
+    from xp_engine.sim.physics import PhysicsCore
+
+    core = PhysicsCore(SimCfg(num_envs=1, device="cpu", contact_path="mujoco", legs_on_heightfield=False,
+                              leg_top_boxes=True), terrain=_block_map(0.3))
+    m = core.solver.mj_model
+
+    def meets(g1, g2):
+        return bool((m.geom_contype[g1] & m.geom_conaffinity[g2]) | (m.geom_contype[g2] & m.geom_conaffinity[g1]))
+
+    hfield = [g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_HFIELD]
+    boxes = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 0 and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
+    tops = [g for g in boxes if m.geom_contype[g] == 4]
+    walls = [g for g in boxes if m.geom_contype[g] == 2]
+    assert tops and walls and len(tops) + len(walls) == len(boxes) == len(core.terrain_shapes) - 1
+    assert len(core.terrain_top_shapes) == len(tops)
+    robot = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g]): g for g in range(m.ngeom)
+             if m.geom_bodyid[g] != 0}
+    legs = [g for name, g in robot.items() if name.endswith(("_upper", "_lower"))]
+    full = [g for name, g in robot.items() if name.endswith(("_toe", "trunk"))]
+    assert all(meets(g, b) for g in legs for b in tops + walls) and not any(meets(g, hfield[0]) for g in legs)
+    assert all(meets(g, hfield[0]) and meets(g, walls[0]) for g in full)
+    assert not any(meets(g, t) for g in full for t in tops)
+    for bad in ({"legs_on_heightfield": True}, {"contact_path": "probes", "legs_on_heightfield": False},
+                {"terrain_walls": False, "legs_on_heightfield": False}):
+        with pytest.raises(ValueError, match="SimCfg.leg_top_boxes .* needs it|SimCfg.leg_top_boxes"):
+            SimCfg(leg_top_boxes=True, **({"contact_path": "mujoco"} | bad))

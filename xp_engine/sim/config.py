@@ -67,6 +67,11 @@ class SimCfg:
     well as with the wall boxes. False: with the wall boxes only (MuJoCo contype/conaffinity masks), the feet and the
     trunk with both; MuJoCo Warp's box- and capsule-heightfield contacts push legs above the ground down
     (docs/results.md), a leg then meets the ground at the obstacles' walls and tops only."""
+    leg_top_boxes: bool = False
+    """``mujoco`` path with ``legs_on_heightfield=False``: boxes under the obstacle tops as well
+    (``terrain.walls.top_boxes``: squares 5 cm or more above the map's median floor), which only the legs collide
+    with (the feet and the trunk keep the floor heightfield there), so that a leg meets an obstacle's top and not
+    only its ring of walls."""
     leg_boxes_as_capsules: bool = False
     """Collide the legs' boxes (the reference's thigh and calf boxes) as capsules along each box's long axis, of
     the box's length and of radius its larger cross-section half extent; the trunk box and the foot spheres stay."""
@@ -149,7 +154,7 @@ class SimCfg:
         if not isinstance(self.triangle_pairs_per_shape, int) or self.triangle_pairs_per_shape < 1:
             raise ValueError(f"SimCfg.triangle_pairs_per_shape must be an integer >= 1, got {self.triangle_pairs_per_shape!r}")
         for name in ("terrain_walls", "cap_contacts_per_world", "cylinders_as_capsules", "leg_boxes_as_capsules",
-                     "legs_on_heightfield",
+                     "legs_on_heightfield", "leg_top_boxes",
                      "use_cuda_graph"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"SimCfg.{name} must be True or False, got {getattr(self, name)!r}")
@@ -167,6 +172,11 @@ class SimCfg:
                              f"{self.pd_mode!r}")
         if self.contact_path not in CONTACT_PATHS:
             raise ValueError(f"SimCfg.contact_path must be one of {CONTACT_PATHS}, got {self.contact_path!r}")
+        if self.leg_top_boxes and (self.legs_on_heightfield or self.contact_path != "mujoco" or not self.terrain_walls):
+            raise ValueError("SimCfg.leg_top_boxes gives legs that collide with boxes only the obstacle tops: it needs "
+                             "contact_path='mujoco', terrain_walls=True and legs_on_heightfield=False, got "
+                             f"contact_path={self.contact_path!r}, terrain_walls={self.terrain_walls}, "
+                             f"legs_on_heightfield={self.legs_on_heightfield}")
         if self.terrain_colliders not in TERRAIN_COLLIDERS:
             raise ValueError(f"SimCfg.terrain_colliders must be one of {TERRAIN_COLLIDERS}, got {self.terrain_colliders!r}")
         if self.kp_nm_per_rad < 0 or self.kd_nms_per_rad < 0:

@@ -145,8 +145,12 @@ class PhysicsCore:
             if not isinstance(terrain, TerrainMap):
                 raise ValueError(f"terrain must be a TerrainMap or None, got {type(terrain).__name__}")
             terrain.validate()
-            self.terrain_shapes = add_terrain_shapes(scene, terrain, cfg.contact_path, cfg.terrain_walls, cfg.friction)
+            self.terrain_shapes = add_terrain_shapes(scene, terrain, cfg.contact_path, cfg.terrain_walls, cfg.friction,
+                                                     leg_tops=cfg.leg_top_boxes)
             """The terrain's global shape ids (``sim/terrain_shapes.py``): the heightfield or mesh, then wall boxes."""
+        self.terrain_top_shapes = {sid for sid in self.terrain_shapes
+                                   if str(scene.shape_label[sid]).startswith("terrain_top_")}
+        """The boxes under the obstacle tops (``SimCfg.leg_top_boxes``), a subset of ``terrain_shapes``."""
         self.terrain = terrain
         timer.mark("replicate")
         self.model = scene.finalize(device=self.device)
@@ -247,8 +251,9 @@ class PhysicsCore:
 
     def _set_leg_terrain_masks(self) -> None:
         """``SimCfg.legs_on_heightfield=False`` on the ``mujoco`` path: MuJoCo masks by which the legs collide with the
-        wall boxes only. Heightfield contype 1, wall boxes 2 (conaffinity 0); feet and trunk conaffinity 3, other
-        colliding robot shapes 2 (contype 0: robots never collide with each other)."""
+        wall boxes only. Heightfield contype 1, wall boxes 2, top boxes (``SimCfg.leg_top_boxes``) 4 (conaffinity 0);
+        feet and trunk conaffinity 3, other colliding robot shapes 2, or 6 with the top boxes (contype 0: robots
+        never collide with each other)."""
         if self.cfg.legs_on_heightfield or self.cfg.contact_path != "mujoco" or self.terrain is None:
             return
         attrs = getattr(self.model, "mujoco", None)
@@ -267,9 +272,10 @@ class PhysicsCore:
         n_robot = self.num_envs * self.shapes_per_env
         local_body = body[:n_robot] % self.bodies_per_env
         full = (local_body == 0) | np.isin(local_body, self.foot_bodies)  # trunk and feet: floor and boxes
-        ca[:n_robot] = np.where(collide[:n_robot], np.where(full, 3, 2), 0)
+        ca[:n_robot] = np.where(collide[:n_robot], np.where(full, 3, 6 if self.cfg.leg_top_boxes else 2), 0)
         ct[self.terrain_shapes[0]] = 1
-        ct[list(self.terrain_shapes[1:])] = 2
+        for sid in self.terrain_shapes[1:]:
+            ct[sid] = 4 if sid in self.terrain_top_shapes else 2
         contype.assign(ct)
         conaff.assign(ca)
         domain.assign(np.zeros(len(flags), domain.numpy().dtype))

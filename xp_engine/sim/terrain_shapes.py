@@ -20,7 +20,7 @@ import warp as wp
 
 from xp_engine.terrain.map import TerrainMap
 from xp_engine.terrain.mesh import heightfield_to_mesh
-from xp_engine.terrain.walls import HFIELD_BASE_M, wall_boxes
+from xp_engine.terrain.walls import HFIELD_BASE_M, top_boxes, wall_boxes
 
 MAX_WALL_BOXES = 5000
 """Most wall boxes the ``mujoco`` path takes. MuJoCo Warp lists every geom pair of the model when it builds
@@ -56,17 +56,22 @@ def terrain_mesh(terrain: TerrainMap):
     return newton.Mesh(vertices, keep.ravel(), compute_inertia=False, is_solid=False)
 
 
-def add_terrain_shapes(scene, terrain: TerrainMap, contact_path: str, walls: bool, friction: float) -> list[int]:
+def add_terrain_shapes(scene, terrain: TerrainMap, contact_path: str, walls: bool, friction: float,
+                       leg_tops: bool = False) -> list[int]:
     """Add ``terrain`` to the Newton builder ``scene`` as ``contact_path`` needs it (module docstring); the first
-    shape is labelled ``terrain``, wall boxes ``terrain_wall_<k>``. Returns the new shape ids."""
+    shape is labelled ``terrain``, wall boxes ``terrain_wall_<k>``, and with ``leg_tops`` (``mujoco`` path with
+    walls: ``SimCfg.leg_top_boxes``) the boxes under the obstacle tops ``terrain_top_<k>`` after them
+    (``terrain.walls.top_boxes``). Returns the new shape ids."""
     import newton
 
     cfg = newton.ModelBuilder.ShapeConfig(mu=friction)
     if walls and contact_path == "newton":
         return [scene.add_shape_mesh(-1, mesh=terrain_mesh(terrain), cfg=cfg, label="terrain")]
     boxes = wall_boxes(terrain) if walls and contact_path == "mujoco" else None
-    if boxes is not None and boxes.count > MAX_WALL_BOXES:
-        raise ValueError(f"SimCfg.terrain_walls: this map needs {boxes.count} wall boxes on the mujoco contact path, "
+    tops = top_boxes(terrain) if leg_tops and boxes is not None else None
+    n_tops = tops.count if tops is not None else 0
+    if boxes is not None and boxes.count + n_tops > MAX_WALL_BOXES:
+        raise ValueError(f"SimCfg.terrain_walls: this map needs {boxes.count + n_tops} wall boxes on the mujoco contact path, "
                          f"more than MuJoCo Warp can take ({MAX_WALL_BOXES}: it lists every geom pair); use a smaller "
                          "map (an evaluation course needs about 1,000), contact_path='probes' or 'newton' (walls "
                          "without boxes), or terrain_walls=False (the heightfield's one-cell ramps)")
@@ -79,4 +84,8 @@ def add_terrain_shapes(scene, terrain: TerrainMap, contact_path: str, walls: boo
         (hx, hy, hz), centre = boxes.half_m[k], boxes.center_m[k]
         shapes.append(scene.add_shape_box(-1, xform=wp.transform(tuple(centre), wp.quat_identity()), hx=hx, hy=hy,
                                           hz=hz, cfg=cfg, label=f"terrain_wall_{k}"))
+    for k in range(n_tops):
+        (hx, hy, hz), centre = tops.half_m[k], tops.center_m[k]
+        shapes.append(scene.add_shape_box(-1, xform=wp.transform(tuple(centre), wp.quat_identity()), hx=hx, hy=hy,
+                                          hz=hz, cfg=cfg, label=f"terrain_top_{k}"))
     return shapes

@@ -193,3 +193,36 @@ def wall_boxes(terrain_map: TerrainMap, *, merge_tol_m: float = MERGE_TOL_M, foo
         center[k] = (x0 + 0.5 * (i0 + i1) * cell, y0 + 0.5 * (j0 + j1) * cell, 0.5 * (top + bottom))
         half[k] = (0.5 * (i1 - i0) * cell, 0.5 * (j1 - j0) * cell, 0.5 * (top - bottom))
     return WallBoxes(floor_m=ws.floor_m.astype(np.float32), rects=rects, center_m=center, half_m=half)
+
+
+TOP_RAISE_M = 0.05
+"""Height [m] above the map's median floor height from which a square counts as an obstacle top (``top_boxes``)."""
+
+
+def top_boxes(terrain_map: TerrainMap, *, min_raise_m: float = TOP_RAISE_M, merge_tol_m: float = MERGE_TOL_M,
+              footing_m: float = FOOTING_M, max_slope: float = REFERENCE_MAX_SLOPE) -> WallBoxes:
+    """Boxes under the obstacle tops inside the wall rings of ``wall_boxes``: every grid square that is no wall
+    square and whose four floor vertices all stand ``min_raise_m`` or more above the map's median floor height (the
+    tops of boxes, steps and platforms; not the ground, gap floors or stones over a pit), merged within
+    ``merge_tol_m``; each box's top is the middle of its squares' floor heights, its bottom ``footing_m`` below their
+    lowest vertex. For a contact model whose legs collide with boxes only (``SimCfg.leg_top_boxes``): the floor
+    heightfield keeps the surface for the feet, the boxes give the legs the same tops. ``floor_m`` is the walls'
+    floor."""
+    if not min_raise_m >= 0 or not merge_tol_m >= 0 or not footing_m >= 0:
+        raise ValueError(f"min_raise_m, merge_tol_m and footing_m must be >= 0 [m], got {min_raise_m}, {merge_tol_m}, "
+                         f"{footing_m}")
+    ws = wall_squares(terrain_map.heights_m, terrain_map.cell_m, terrain_map.vertical_step_m, max_slope)
+    floor = ws.floor_m
+    corners = _square_corners(floor)  # [4, nx - 1, ny - 1]
+    mask = ~ws.mask & (corners.min(axis=0) >= float(np.median(floor)) + min_raise_m)
+    mid = 0.5 * (corners.max(axis=0) + corners.min(axis=0))
+    rects = merge_rectangles(mask, mid, merge_tol_m)
+    cell = float(terrain_map.cell_m)
+    x0, y0 = (float(v) for v in terrain_map.origin_xy_m)
+    center, half = np.empty((len(rects), 3)), np.empty((len(rects), 3))
+    for k, (i0, i1, j0, j1) in enumerate(rects):
+        block = floor[i0:i1 + 1, j0:j1 + 1]
+        top, bottom = 0.5 * float(block.max() + block.min()), float(block.min()) - footing_m
+        center[k] = (x0 + 0.5 * (i0 + i1) * cell, y0 + 0.5 * (j0 + j1) * cell, 0.5 * (top + bottom))
+        half[k] = (0.5 * (i1 - i0) * cell, 0.5 * (j1 - j0) * cell, 0.5 * (top - bottom))
+    return WallBoxes(floor_m=floor.astype(np.float32), rects=rects, center_m=center, half_m=half)
