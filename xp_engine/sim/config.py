@@ -71,7 +71,8 @@ class SimCfg:
     """``mujoco`` path with ``legs_on_heightfield=False``: boxes under the obstacle tops as well
     (``terrain.walls.top_boxes``: squares 5 cm or more above the map's median floor), which only the legs collide
     with (the feet and the trunk keep the floor heightfield there), so that a leg meets an obstacle's top and not
-    only its ring of walls."""
+    only its ring of walls. Measured on the evaluation courses it does not bring the path nearer the probes
+    (docs/results.md); off by default."""
     leg_boxes_as_capsules: bool = False
     """Collide the legs' boxes (the reference's thigh and calf boxes) as capsules along each box's long axis, of
     the box's length and of radius its larger cross-section half extent; the trunk box and the foot spheres stay."""
