@@ -86,6 +86,15 @@ def write_json(records: list[dict], header: dict, out: str | None, print_records
             json.dump({"header": header, "records": records}, f, indent=2)
 
 
+def emit_json(result: dict, out: str | None, printed: dict | None = None) -> None:
+    """Print ``printed`` (default ``result``) as one JSON line and write ``result`` to ``out`` when given: the
+    tail of the single-result benchmarks."""
+    print(json.dumps(result if printed is None else printed), flush=True)
+    if out:
+        with open(out, "w") as f:
+            json.dump(result, f, indent=2)
+
+
 def run_cases(cases, header: dict, out: str | None) -> list[dict]:
     """Run ``cases`` (zero-argument callables returning a record) one by one, printing each record as it is done
     and rewriting ``out`` after each, so a run cut short keeps what it measured."""

@@ -12,7 +12,6 @@ iterations (kernel compile, CUDA graph capture, allocator growth excluded). Prin
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 
@@ -74,10 +73,9 @@ def main(argv=None) -> int:
            "env_steps_per_s": iters * steps * n / dt, "depth_frames_per_s": frames / dt, "s_per_iteration": dt / iters,
            "peak_gpu_mem_gib": torch.cuda.max_memory_allocated() / 2**30 if cuda else None,
            "env_build_s": build_s, "date": time.strftime("%Y-%m-%d")}
-    print(json.dumps(out))
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(out, f, indent=2)
+    from _common import emit_json
+
+    emit_json(out, args.out)
     return 0
 
 

@@ -198,10 +198,9 @@ def main(argv=None) -> int:
            "check": {"labels_finite": bool(all(torch.isfinite(w["labels"]).all() for w in windows)),
                      "frames_per_window": [sum(w["fresh"]) for w in windows]},
            "floors": floors, "recipes": results, "date": time.strftime("%Y-%m-%d")}
-    print(json.dumps({k: v for k, v in out.items() if k != "recipes"}))
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(out, f, indent=2)
+    from _common import emit_json
+
+    emit_json(out, args.out, printed={k: v for k, v in out.items() if k != "recipes"})
     return 0
 
 

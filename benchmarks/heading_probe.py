@@ -27,7 +27,6 @@ heading can only come from memory and the body. Prints and writes one JSON objec
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import platform
 import time
@@ -176,10 +175,9 @@ def main(argv=None) -> int:
            "view": {"far_m": far_m, "half_fov_rad": half_fov_rad, "in_view_frac": float(in_view.float().mean()),
                     **split},
            "changes": changes}
-    print(json.dumps(out))
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(out, f, indent=2)
+    from _common import emit_json
+
+    emit_json(out, args.out)
     return 0
 
 

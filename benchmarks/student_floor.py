@@ -24,7 +24,6 @@ encoder outputs. Prints and writes one JSON object.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 
@@ -105,10 +104,9 @@ def main(argv=None) -> int:
            "steps": args.steps, "skip": args.skip, "seed": args.seed, "wall_s": time.perf_counter() - t0,
            "check": {"finite": bool(all(v == v and abs(v) < float("inf") for v in means.values()))},
            "mean": means, "date": time.strftime("%Y-%m-%d")}
-    print(json.dumps(out))
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(out, f, indent=2)
+    from _common import emit_json
+
+    emit_json(out, args.out)
     return 0
 
 
