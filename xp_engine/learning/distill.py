@@ -224,9 +224,7 @@ class DepthDistillation(Distillation):
         same encoder outputs, this step's ``blind_floor`` accumulated on the device: the action error ||a_teacher -
         a_blind|| of the teacher fed a running mean of its scan latent (the latent of a depth encoder that reads
         nothing of the frame); the level a student that learns no terrain can reach."""
-        teacher = self._raw_teacher
-        if not getattr(teacher, "hist_encoding", False) or not getattr(teacher, "has_scan", False):
-            return self.teacher(obs).detach()  # not the DAgger teacher layout: labels only
+        teacher = self._raw_teacher  # always history latent and scandots (``StudentCfg.teacher_cfg``, init_from_teacher)
         s, scan, pe, z = teacher_parts(teacher, obs)
         labels = teacher.mlp(teacher.backbone_input(s["proprio"], scan, pe, z))
         batch_mean = scan.mean(0, keepdim=True)
